@@ -1,0 +1,1 @@
+"""Private numba kernels. They take and return arrays and scalars only; see the public API."""

@@ -1,0 +1,209 @@
+"""Finite worlds as flat outcome tables (SPEC 1).
+
+A world holds, for every state-action pair ``(s, a)``, a list of outcomes
+``(probability, next state, reward, terminal)``. The lists are stored flat, as Gymnasium's ``P``
+is read: the outcomes of ``(s, a)`` are entries ``offsets[s * m + a]`` up to
+``offsets[s * m + a + 1]`` of ``prob``, ``next_state``, ``reward`` and ``terminal``. A start
+distribution over states completes it. The learner's kernel samples from these arrays directly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fconcepts.errors import InputError, require
+
+Outcome = tuple[float, int, float, bool]
+
+_PROB_TOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class FiniteWorld:
+    """A finite Markov decision process stored as flat outcome arrays.
+
+    Parameters
+    ----------
+    n_states, n_actions : int
+        Number of world states ``S`` and of actions ``m``.
+    offsets : ndarray of shape (S * m + 1,), int64
+        Outcomes of ``(s, a)`` are the entries ``offsets[s*m+a]:offsets[s*m+a+1]``.
+    prob, reward : ndarray of shape (K,), float64
+        Probability and reward of each outcome.
+    next_state : ndarray of shape (K,), int64
+        Next world state of each outcome.
+    terminal : ndarray of shape (K,), bool
+        Whether the outcome ends the episode.
+    start : ndarray of shape (S,), float64
+        Start distribution.
+    name : str
+        A label used in reports.
+    """
+
+    n_states: int
+    n_actions: int
+    offsets: np.ndarray
+    prob: np.ndarray
+    next_state: np.ndarray
+    reward: np.ndarray
+    terminal: np.ndarray
+    start: np.ndarray
+    name: str = "world"
+
+    def __post_init__(self) -> None:
+        S, m = int(self.n_states), int(self.n_actions)
+        require(S >= 1, f"n_states must be at least 1, got {S}")
+        require(m >= 1, f"n_actions must be at least 1, got {m}")
+        conv = {
+            "offsets": np.int64, "prob": np.float64, "next_state": np.int64,
+            "reward": np.float64, "terminal": np.bool_, "start": np.float64,
+        }
+        for field, dtype in conv.items():
+            arr = np.ascontiguousarray(getattr(self, field), dtype=dtype)
+            arr.setflags(write=False)
+            object.__setattr__(self, field, arr)
+        object.__setattr__(self, "n_states", S)
+        object.__setattr__(self, "n_actions", m)
+        self._validate()
+
+    def _validate(self) -> None:
+        S, m = self.n_states, self.n_actions
+        off = self.offsets
+        require(off.shape == (S * m + 1,),
+                f"offsets must have shape ({S * m + 1},) = n_states*n_actions+1, got {off.shape}")
+        require(off[0] == 0, "offsets[0] must be 0")
+        counts = np.diff(off)
+        require(bool(np.all(counts >= 1)),
+                "every (state, action) needs at least one outcome; "
+                f"(s, a) = {divmod(int(np.argmin(counts)), m)} has none")
+        K = int(off[-1])
+        for field in ("prob", "next_state", "reward", "terminal"):
+            arr = getattr(self, field)
+            require(arr.shape == (K,), f"{field} must have shape ({K},) to match offsets[-1], "
+                                       f"got {arr.shape}")
+        require(bool(np.all(np.isfinite(self.prob))) and bool(np.all(self.prob >= 0)),
+                "outcome probabilities must be finite and non-negative")
+        require(bool(np.all(np.isfinite(self.reward))), "rewards must be finite (no NaN or inf)")
+        require(bool(np.all((self.next_state >= 0) & (self.next_state < S))),
+                f"next_state ids must lie in [0, {S})")
+        sums = np.add.reduceat(self.prob, off[:-1])
+        bad = np.flatnonzero(np.abs(sums - 1.0) > _PROB_TOL)
+        require(bad.size == 0, "outcome probabilities of each (s, a) must sum to 1; "
+                f"(s, a) = {divmod(int(bad[0]), m) if bad.size else None} sums to "
+                f"{sums[bad[0]] if bad.size else None}")
+        require(self.start.shape == (S,), f"start must have shape ({S},), got {self.start.shape}")
+        require(bool(np.all(np.isfinite(self.start))) and bool(np.all(self.start >= 0))
+                and abs(float(self.start.sum()) - 1.0) <= 1e-9,
+                "start must be a probability distribution over states (non-negative, sum 1)")
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_outcomes(
+        cls,
+        outcomes: Sequence[Sequence[Sequence[Outcome]]],
+        start: np.ndarray | Sequence[float],
+        name: str = "world",
+    ) -> FiniteWorld:
+        """Build from nested lists ``outcomes[s][a] = [(p, s', r, terminal), ...]``."""
+        S = len(outcomes)
+        require(S >= 1, "outcomes must list at least one state")
+        m = len(outcomes[0])
+        offsets = [0]
+        flat: list[Outcome] = []
+        for s, row in enumerate(outcomes):
+            require(len(row) == m, f"state {s} lists {len(row)} actions, state 0 lists {m}")
+            for a, outs in enumerate(row):
+                require(len(outs) >= 1, f"(s, a) = ({s}, {a}) has no outcome")
+                for o in outs:
+                    require(len(o) == 4, f"(s, a) = ({s}, {a}): an outcome must be "
+                                         f"(probability, next_state, reward, terminal), got {o!r}")
+                    flat.append((float(o[0]), int(o[1]), float(o[2]), bool(o[3])))
+                offsets.append(len(flat))
+        arr = np.array(flat, dtype=object).reshape(-1, 4) if flat else np.zeros((0, 4))
+        return cls(S, m, np.array(offsets), arr[:, 0].astype(float), arr[:, 1].astype(np.int64),
+                   arr[:, 2].astype(float), arr[:, 3].astype(bool), np.asarray(start, float),
+                   name)
+
+    @classmethod
+    def from_deterministic(
+        cls,
+        next_state: np.ndarray,
+        reward: np.ndarray,
+        terminal: np.ndarray,
+        start: np.ndarray,
+        noise: float = 0.0,
+        name: str = "world",
+    ) -> FiniteWorld:
+        """Build from deterministic tables of shape (S, m) plus action noise (SPEC 1).
+
+        With probability ``noise`` the executed action is drawn uniformly from the *other*
+        ``m - 1`` actions: outcome ``b`` of ``(s, a)`` has probability ``1 - noise`` if
+        ``b == a`` and ``noise / (m - 1)`` otherwise. Outcomes with probability 0 are left out.
+        """
+        ns = np.asarray(next_state, dtype=np.int64)
+        rw = np.asarray(reward, dtype=np.float64)
+        te = np.asarray(terminal, dtype=bool)
+        require(ns.ndim == 2, f"next_state must have shape (S, m), got {ns.shape}")
+        require(rw.shape == ns.shape and te.shape == ns.shape,
+                f"reward and terminal must have the shape of next_state {ns.shape}, "
+                f"got {rw.shape} and {te.shape}")
+        noise = float(noise)
+        require(0.0 <= noise < 1.0, f"noise must lie in [0, 1), got {noise}")
+        S, m = ns.shape
+        require(noise == 0.0 or m >= 2, "action noise needs at least two actions")
+        if noise == 0.0:
+            probs = np.eye(m)
+        else:
+            probs = np.full((m, m), noise / (m - 1))
+            np.fill_diagonal(probs, 1.0 - noise)
+        keep = probs > 0  # keep[a, b]: executed action b is an outcome of chosen action a
+        per_sa = keep.sum(axis=1)
+        offsets = np.concatenate([[0], np.cumsum(np.tile(per_sa, S))])
+        a_idx, b_idx = np.nonzero(keep)  # row-major: grouped by chosen action a
+        s_rep = np.repeat(np.arange(S), a_idx.size)
+        b_rep = np.tile(b_idx, S)
+        p_rep = np.tile(probs[a_idx, b_idx], S)
+        return cls(S, m, offsets, p_rep, ns[s_rep, b_rep], rw[s_rep, b_rep], te[s_rep, b_rep],
+                   np.asarray(start, float), name)
+
+    # ------------------------------------------------------------------ views
+    @property
+    def n_outcomes(self) -> int:
+        """Total number of stored outcomes ``K``."""
+        return int(self.offsets[-1])
+
+    def outcomes(self, s: int, a: int) -> list[Outcome]:
+        """The outcome list of ``(s, a)`` as ``(p, s', r, terminal)`` tuples."""
+        if not (0 <= s < self.n_states and 0 <= a < self.n_actions):
+            raise InputError(f"(s, a) = ({s}, {a}) out of range "
+                             f"[0, {self.n_states}) x [0, {self.n_actions})")
+        i = s * self.n_actions + a
+        lo, hi = int(self.offsets[i]), int(self.offsets[i + 1])
+        return [(float(self.prob[k]), int(self.next_state[k]), float(self.reward[k]),
+                 bool(self.terminal[k])) for k in range(lo, hi)]
+
+    def expected_reward(self) -> np.ndarray:
+        """Expected immediate reward of each ``(s, a)``, shape (S, m)."""
+        r = np.add.reduceat(self.prob * self.reward, self.offsets[:-1])
+        return r.reshape(self.n_states, self.n_actions)
+
+    def value_iteration(self, gamma: float, tol: float = 1e-12,
+                        max_iter: int = 100_000) -> np.ndarray:
+        """Optimal action values ``Q*`` of shape (S, m) by value iteration (discount ``gamma``)."""
+        require(0.0 <= gamma < 1.0, f"value iteration needs gamma in [0, 1), got {gamma}")
+        S, m = self.n_states, self.n_actions
+        seg = np.repeat(np.arange(S * m), np.diff(self.offsets))
+        cont = np.where(self.terminal, 0.0, 1.0)
+        q = np.zeros(S * m)
+        for _ in range(max_iter):
+            v = q.reshape(S, m).max(axis=1)
+            tgt = self.prob * (self.reward + gamma * cont * v[self.next_state])
+            new = np.bincount(seg, weights=tgt, minlength=S * m)
+            if np.max(np.abs(new - q)) < tol:
+                q = new
+                break
+            q = new
+        return q.reshape(S, m)
