@@ -1,0 +1,194 @@
+"""The learner's kernel: whole episodes of Q-learning with uncertainty (SPEC 2) and transfer
+(SPEC 7), RNG included, over flat world arrays. Wrapped by :mod:`fconcepts.learning`.
+
+Everything here takes and returns arrays and scalars only. The learner's tables (Q, U, C and the
+Welford accumulators) are updated in place, and so is the RNG state, so that a run can go on.
+"""
+
+import numba as nb
+import numpy as np
+
+from fconcepts._kernels.rng import sample_outcome, sample_start, uniform
+
+# level_mode: which hierarchy level advises a state visited M < H times
+LEVEL_PAPER = 0  # level H - M (SPEC 7 step 3)
+LEVEL_FLAT = 1  # always level 1
+
+# query_mode: whose functional point looks up the nearest concept
+QUERY_OWN = 0  # the target's own point of its state (the paper)
+QUERY_GIVEN = 1  # a point given per *world* state (diagnostic oracle-query)
+
+
+@nb.njit(cache=True, inline="always")
+def _softmax_sample(vals, tau, rng_state, buf):
+    """Draw an index with probability proportional to ``exp(vals / tau)`` (max subtracted).
+
+    ``buf`` is scratch space of the length of ``vals``.
+    """
+    m = vals.shape[0]
+    mx = vals[0]
+    for i in range(1, m):
+        if vals[i] > mx:
+            mx = vals[i]
+    total = 0.0
+    for i in range(m):
+        e = np.exp((vals[i] - mx) / tau)
+        buf[i] = e
+        total += e
+    r = uniform(rng_state) * total
+    acc = 0.0
+    for i in range(m - 1):
+        acc += buf[i]
+        if r < acc:
+            return i
+    return m - 1
+
+
+@nb.njit(cache=True)
+def _nearest_concept(q_row, u_row, lo, hi, center_q, center_u):
+    """Nearest concept among rows ``lo:hi`` to the point ``(q_row, u_row)`` (eq. 14, 15).
+
+    Ties go to the lowest row.
+    """
+    m = q_row.shape[0]
+    best = lo
+    best_d = np.inf
+    for c in range(lo, hi):
+        acc = 0.0
+        for i in range(m):
+            d = abs(q_row[i] - center_q[c, i]) / ((u_row[i] + 1.0) * (center_u[c, i] + 1.0))
+            acc += d * d
+        if acc < best_d:
+            best_d = acc
+            best = c
+    return best
+
+
+@nb.njit(cache=True)
+def _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u,
+                      center_q, center_u, level_offsets, top, point_q, point_u):
+    """The concept that advises state ``s`` (world state ``s_w``) visited ``M < H`` times."""
+    level = 1 if level_mode == LEVEL_FLAT else H - M
+    lo = level_offsets[level - 1]
+    hi = level_offsets[level]
+    m = Q.shape[1]
+    if query_mode == QUERY_GIVEN:
+        return _nearest_concept(query_q[s_w], query_u[s_w], lo, hi, center_q, center_u)
+    norm = 0.0
+    for i in range(m):
+        norm += Q[s, i] * Q[s, i]
+    norm = np.sqrt(norm)
+    if norm == 0.0:
+        return top  # L = 0: no functional point yet (SPEC 7 step 3)
+    for i in range(m):
+        point_q[i] = Q[s, i] / norm
+        point_u[i] = U[s, i] / norm
+    return _nearest_concept(point_q, point_u, lo, hi, center_q, center_u)
+
+
+@nb.njit(cache=True)
+def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept,
+                 Q, U, C, mean, m2, rng_state,
+                 alpha, gamma, K, U0, tau_scale, tau_decay, tau_min, tau_by_steps, counter0,
+                 n_episodes, max_steps,
+                 H, center_q, center_u, action_values, level_offsets, top, transfer_tau,
+                 level_mode, query_mode, query_q, query_u, optimal,
+                 out_return, out_length, out_cut, out_advised, out_good):
+    """Run ``n_episodes`` of Q-learning with uncertainty, optionally with transfer.
+
+    World: ``offsets, prob, next_state, reward, terminal`` (flat outcome lists), ``start_cdf``
+    (S_w,), the cumulative start distribution, and ``percept`` (S_w,) mapping world states to
+    the agent's ids. Learner tables of
+    shape (n_ids, m), updated in place: ``Q, U, C`` (int64) and the Welford accumulators ``mean,
+    m2`` of the TD targets. ``counter0`` is the number of episodes (or steps, with
+    ``tau_by_steps``) already done, for the temperature ``tau_scale * exp(-tau_decay * n) +
+    tau_min``. With ``H >= 1`` the hierarchy arrays advise states visited ``M < H`` times
+    (SPEC 7); ``H = 0`` turns transfer off. ``transfer_tau <= 0`` means the learner's own tau.
+    ``optimal`` (S_w, m) bool, if it has rows, marks optimal actions to score advice.
+    Per-episode outputs: return, length, cut at ``max_steps``, steps advised, advised steps
+    whose advised best action is optimal. Returns the total number of steps.
+    """
+    m = Q.shape[1]
+    score = optimal.shape[0] > 0
+    point_q = np.empty(m)
+    point_u = np.empty(m)
+    buf = np.empty(m)
+    counter = counter0
+    total_steps = 0
+    for ep in range(n_episodes):
+        # start state from the start distribution
+        s_w = sample_start(start_cdf, rng_state)
+        s = percept[s_w]
+        ret = 0.0
+        steps = 0
+        advised = 0
+        good = 0
+        cut = True
+        tau = tau_scale * np.exp(-tau_decay * counter) + tau_min
+        while steps < max_steps:
+            if tau_by_steps:
+                tau = tau_scale * np.exp(-tau_decay * counter) + tau_min
+            # -- action selection: hierarchy while M < H, else softmax over own Q
+            M = 0
+            for i in range(m):
+                if C[s, i] > M:
+                    M = C[s, i]
+            if M < H:
+                fh = _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q,
+                                       query_u, center_q, center_u, level_offsets, top,
+                                       point_q, point_u)
+                a = _softmax_sample(action_values[fh], transfer_tau if transfer_tau > 0.0
+                                    else tau, rng_state, buf)
+                advised += 1
+                if score:
+                    best = 0
+                    for i in range(1, m):
+                        if action_values[fh, i] > action_values[fh, best]:
+                            best = i
+                    if optimal[s_w, best]:
+                        good += 1
+            else:
+                a = _softmax_sample(Q[s], tau, rng_state, buf)
+            # -- world step: sample an outcome of (s_w, a)
+            j = s_w * m + a
+            k = sample_outcome(prob, offsets[j], offsets[j + 1], rng_state)
+            s2_w = next_state[k]
+            r = reward[k]
+            s2 = percept[s2_w]
+            # -- Q-learning update (eq. 1) and uncertainty bookkeeping (eq. 5, SPEC 2)
+            if terminal[k]:
+                y = r
+            else:
+                mx = Q[s2, 0]
+                for i in range(1, m):
+                    if Q[s2, i] > mx:
+                        mx = Q[s2, i]
+                y = r + gamma * mx
+            Q[s, a] = (1.0 - alpha) * Q[s, a] + alpha * y
+            n = C[s, a] + 1
+            C[s, a] = n
+            delta = y - mean[s, a]
+            mean[s, a] += delta / n
+            m2[s, a] += delta * (y - mean[s, a])
+            if n >= 2:
+                U[s, a] = m2[s, a] / (n - 1) / (K * n + 1.0)
+            else:
+                U[s, a] = U0
+            ret += r
+            steps += 1
+            if tau_by_steps:
+                counter += 1
+            if terminal[k]:
+                cut = False
+                break
+            s_w = s2_w
+            s = s2
+        if not tau_by_steps:
+            counter += 1
+        total_steps += steps
+        out_return[ep] = ret
+        out_length[ep] = steps
+        out_cut[ep] = cut
+        out_advised[ep] = advised
+        out_good[ep] = good
+    return total_steps

@@ -1,0 +1,139 @@
+"""Slow, plainly written pure-Python versions of the kernels: the reference they are tested
+against (bit for bit, same random stream) and the baseline of ``fconcepts bench``.
+
+Nothing here is fast; it is meant to be obviously right. Same algorithm as
+:func:`fconcepts._kernels.learning.run_episodes`, in the same order of operations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_MASK = (1 << 64) - 1
+
+
+class Xoshiro256:
+    """xoshiro256** on Python ints, the same stream as :mod:`fconcepts._kernels.rng`."""
+
+    def __init__(self, state: np.ndarray) -> None:
+        self.s = [int(x) for x in state]
+
+    @staticmethod
+    def _rotl(x: int, k: int) -> int:
+        return ((x << k) | (x >> (64 - k))) & _MASK
+
+    def next_u64(self) -> int:
+        s0, s1, s2, s3 = self.s
+        result = (self._rotl((s1 * 5) & _MASK, 7) * 9) & _MASK
+        t = (s1 << 17) & _MASK
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = self._rotl(s3, 45)
+        self.s = [s0, s1, s2, s3]
+        return result
+
+    def uniform(self) -> float:
+        return float(self.next_u64() >> 11) * (1.0 / 9007199254740992.0)
+
+
+def softmax_sample(vals: list[float], tau: float, rng: Xoshiro256) -> int:
+    mx = max(vals)
+    weights = [math.exp((v - mx) / tau) for v in vals]
+    r = rng.uniform() * sum(weights)
+    acc = 0.0
+    for i, w in enumerate(weights[:-1]):
+        acc += w
+        if r < acc:
+            return i
+    return len(vals) - 1
+
+
+def nearest(q: list[float], u: list[float], rows: range, cq: np.ndarray, cu: np.ndarray) -> int:
+    """Nearest concept row (eq. 14, 15), ties to the lowest row."""
+    best, best_d = rows.start, math.inf
+    for c in rows:
+        d = sum((abs(q[i] - cq[c, i]) / ((u[i] + 1.0) * (cu[c, i] + 1.0))) ** 2
+                for i in range(len(q)))
+        if d < best_d:
+            best, best_d = c, d
+    return best
+
+
+def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
+                 transfer=None, counter0=0):
+    """Pure-Python Q-learning with uncertainty (SPEC 2) and the paper's transfer (SPEC 7).
+
+    ``Q, U, C, mean, m2`` are (n_ids, m) numpy arrays updated in place, ``cfg`` a
+    :class:`fconcepts.learning.LearnerConfig`, ``transfer`` None or a ``HierarchyArrays``
+    (levels by the paper, own point, learner's tau). Returns (returns, lengths, cut, advised).
+    """
+    rng = Xoshiro256(rng_state)
+    m = world.n_actions
+    start = [float(p) for p in world.start]
+    H = 0 if transfer is None else len(transfer.level_offsets) - 1
+    counter = counter0
+    returns, lengths, cuts, advised_all = [], [], [], []
+    for _ in range(n_episodes):
+        r0, s_w, acc = rng.uniform(), len(start) - 1, 0.0
+        for k, p in enumerate(start):
+            acc += p
+            if r0 < acc:
+                s_w = k
+                break
+        s = int(percept[s_w])
+        ret, steps, advised, cut = 0.0, 0, 0, True
+        while steps < cfg.max_steps:
+            tau = cfg.tau_scale * math.exp(-cfg.tau_decay * counter) + cfg.tau_min
+            M = int(max(C[s]))
+            if M < H:
+                lo, hi = transfer.level_offsets[H - M - 1], transfer.level_offsets[H - M]
+                norm = math.sqrt(sum(float(x) * float(x) for x in Q[s]))
+                if norm == 0.0:
+                    fh = int(transfer.top)
+                else:
+                    fh = nearest([float(x) / norm for x in Q[s]], [float(x) / norm for x in U[s]],
+                                 range(int(lo), int(hi)), transfer.center_q, transfer.center_u)
+                a = softmax_sample([float(x) for x in transfer.action_values[fh]], tau, rng)
+                advised += 1
+            else:
+                a = softmax_sample([float(x) for x in Q[s]], tau, rng)
+            j = s_w * m + a
+            lo, hi = int(world.offsets[j]), int(world.offsets[j + 1])
+            k = lo
+            if hi - lo > 1:
+                r, acc, k = rng.uniform(), 0.0, hi - 1
+                for kk in range(lo, hi - 1):
+                    acc += float(world.prob[kk])
+                    if r < acc:
+                        k = kk
+                        break
+            s2_w, r = int(world.next_state[k]), float(world.reward[k])
+            s2 = int(percept[s2_w])
+            y = r if world.terminal[k] else r + cfg.gamma * float(max(Q[s2]))
+            Q[s, a] = (1.0 - cfg.alpha) * Q[s, a] + cfg.alpha * y
+            n = int(C[s, a]) + 1
+            C[s, a] = n
+            delta = y - mean[s, a]
+            mean[s, a] += delta / n
+            m2[s, a] += delta * (y - mean[s, a])
+            U[s, a] = m2[s, a] / (n - 1) / (cfg.K * n + 1.0) if n >= 2 else cfg.U0
+            ret += r
+            steps += 1
+            if cfg.tau_unit == "step":
+                counter += 1
+            if world.terminal[k]:
+                cut = False
+                break
+            s_w, s = s2_w, s2
+        if cfg.tau_unit != "step":
+            counter += 1
+        returns.append(ret)
+        lengths.append(steps)
+        cuts.append(cut)
+        advised_all.append(advised)
+    return (np.array(returns), np.array(lengths), np.array(cuts), np.array(advised_all))

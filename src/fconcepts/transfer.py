@@ -1,0 +1,120 @@
+"""Transfer through a concept hierarchy (paper section 6; SPEC 7).
+
+A :class:`TransferPolicy` holds a source agent's hierarchy as flat arrays and tells the learner's
+kernel how to use it: in a state whose most-tried action has been tried ``M < H`` times, the
+concept of level ``H - M`` nearest to the target's own functional point of that state chooses the
+action (softmax over its ``action_values``); afterwards the target's own Q does. The target's Q
+starts at the top concept's ``action_values`` (step 2). The concepts only choose actions; the
+Q-learning update is unchanged, so convergence is kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from fconcepts._kernels.learning import LEVEL_FLAT, LEVEL_PAPER, QUERY_GIVEN, QUERY_OWN
+from fconcepts.errors import require
+from fconcepts.worlds.base import FiniteWorld
+
+_LEVEL_MODES = {"hierarchy": LEVEL_PAPER, "flat": LEVEL_FLAT}
+
+
+class _KernelTransfer(NamedTuple):
+    H: int
+    center_q: np.ndarray
+    center_u: np.ndarray
+    action_values: np.ndarray
+    level_offsets: np.ndarray
+    top: int
+    tau: float
+    level_mode: int
+    query_mode: int
+    query_q: np.ndarray
+    query_u: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class TransferPolicy:
+    """How a target agent uses a source hierarchy (SPEC 7).
+
+    Parameters
+    ----------
+    hierarchy : Hierarchy or HierarchyArrays
+        The source's concepts; anything with ``to_arrays()`` or the arrays themselves.
+    tau : float, optional
+        A separate softmax temperature for the advised choices (default: the learner's own).
+    levels : {"hierarchy", "flat"}
+        ``"hierarchy"``: level ``H - M`` (the paper); ``"flat"``: level 1 while ``M < H``.
+    query_points : tuple of two ndarrays of shape (n_world_states, n_actions), optional
+        Diagnostic only (``oracle-query``): look concepts up with these points of the *world*
+        state instead of the target's own point. It needs the true state mapping.
+    init : {"top", "zero"}
+        The target's initial Q: the top concept's action_values (the paper) or 0.
+    """
+
+    hierarchy: object
+    tau: float | None = None
+    levels: str = "hierarchy"
+    query_points: tuple[np.ndarray, np.ndarray] | None = None
+    init: str = "top"
+
+    def __post_init__(self) -> None:
+        arrays = self.hierarchy.to_arrays() if hasattr(self.hierarchy, "to_arrays") \
+            else self.hierarchy
+        object.__setattr__(self, "_arrays", arrays)
+        require(self.levels in _LEVEL_MODES,
+                f"levels must be one of {sorted(_LEVEL_MODES)}, got {self.levels!r}")
+        require(self.init in ("top", "zero"), f"init must be 'top' or 'zero', got {self.init!r}")
+        require(self.tau is None or (np.isfinite(self.tau) and self.tau > 0),
+                f"transfer tau must be positive, got {self.tau}")
+        require(len(arrays.level_offsets) >= 2, "the hierarchy has no level")
+
+    @property
+    def arrays(self):
+        """The hierarchy as flat arrays (``HierarchyArrays``)."""
+        return self._arrays
+
+    @property
+    def n_levels(self) -> int:
+        """H, the number of levels."""
+        return len(self._arrays.level_offsets) - 1
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions of the hierarchy's points."""
+        return int(self._arrays.center_q.shape[1])
+
+    def initial_q(self) -> np.ndarray:
+        """The target's initial Q row (SPEC 7 step 2), shape (n_actions,)."""
+        if self.init == "zero":
+            return np.zeros(self.n_actions)
+        return np.array(self._arrays.action_values[self._arrays.top], dtype=np.float64)
+
+
+def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,
+                  n_actions: int) -> _KernelTransfer:
+    """The kernel's transfer arguments; ``H = 0`` (no transfer) when ``policy`` is None."""
+    empty = np.zeros((0, n_actions))
+    if policy is None:
+        return _KernelTransfer(0, empty, empty, empty, np.zeros(1, np.int64), 0, 0.0,
+                               LEVEL_PAPER, QUERY_OWN, empty, empty)
+    a = policy.arrays
+    require(policy.n_actions == n_actions,
+            f"the hierarchy has {policy.n_actions} actions, the world {n_actions}: a concept "
+            "file must come from a source agent with the world's actions")
+    qq, qu, mode = empty, empty, QUERY_OWN
+    if policy.query_points is not None:
+        qq, qu = (np.ascontiguousarray(x, dtype=np.float64) for x in policy.query_points)
+        require(qq.shape == (world.n_states, n_actions) and qu.shape == qq.shape,
+                f"query_points must both have shape ({world.n_states}, {n_actions})")
+        mode = QUERY_GIVEN
+    return _KernelTransfer(
+        policy.n_levels,
+        np.ascontiguousarray(a.center_q, dtype=np.float64),
+        np.ascontiguousarray(a.center_u, dtype=np.float64),
+        np.ascontiguousarray(a.action_values, dtype=np.float64),
+        np.ascontiguousarray(a.level_offsets, dtype=np.int64),
+        int(a.top), float(policy.tau or 0.0), _LEVEL_MODES[policy.levels], mode, qq, qu)
