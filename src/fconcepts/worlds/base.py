@@ -169,6 +169,17 @@ class FiniteWorld:
         return cls(S, m, offsets, p_rep, ns[s_rep, b_rep], rw[s_rep, b_rep], te[s_rep, b_rep],
                    np.asarray(start, float), name)
 
+    @classmethod
+    def from_gymnasium(cls, env, name: str | None = None, n_resets: int = 2000,
+                       seed: int = 0) -> FiniteWorld:
+        """Build from a Gymnasium env with a ``P`` table (Taxi-v4, FrozenLake-v1, ...).
+
+        See :func:`fconcepts.worlds.gym_bridge.world_from_gymnasium`.
+        """
+        from fconcepts.worlds.gym_bridge import world_from_gymnasium
+
+        return world_from_gymnasium(env, name=name, n_resets=n_resets, seed=seed)
+
     # ------------------------------------------------------------------ views
     @property
     def n_outcomes(self) -> int:
