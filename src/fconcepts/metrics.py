@@ -25,6 +25,9 @@ def mean_band(x: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.n
     Parameters
     ----------
     x : ndarray of shape (n_runs, n_episodes)
+        Per-run values, one row a run.
+    confidence : float
+        Coverage of the band.
 
     Returns
     -------
@@ -57,7 +60,9 @@ def episodes_to_reach(curve: np.ndarray, targets: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     curve : ndarray of shape (n_episodes,)
+        A learning curve.
     targets : ndarray of shape (n_levels,)
+        Reward levels to reach.
 
     Returns
     -------

@@ -1,0 +1,259 @@
+"""The paper's protocol (section 7; SPEC 8): a source learns, its concepts are built, and the
+target learns with and without transfer, many independent runs of each.
+
+Seeds: one root ``SeedSequence(seed)`` spawns the source's seed and one seed per run; run k of
+every condition uses run k's seed (paired runs), so results do not depend on the number of jobs
+or on the order in which runs finish. Runs are spread over processes by :mod:`fconcepts.runner`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from fconcepts._kernels.evaluation import greedy_rollouts
+from fconcepts.errors import require
+from fconcepts.functional import points_from_qtable
+from fconcepts.hierarchy import Hierarchy
+from fconcepts.learning import LearnerConfig, QLearner, rng_state
+from fconcepts.perception import Perception
+from fconcepts.transfer import TransferPolicy
+from fconcepts.worlds.base import FiniteWorld
+
+log = logging.getLogger(__name__)
+
+CASES = ("gridworld", "taxi")
+CONDITIONS = ("none", "hierarchy")
+
+# The paper's threshold lists (section 7) and its concept counts per level (SPEC 8).
+PAPER_THRESHOLDS = {
+    "gridworld": (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
+    "taxi": (0.02, 0.03, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.7, 0.8, 0.9),
+}
+PAPER_CONCEPTS = {
+    "gridworld": (274, 219, 159, 88, 36, 16, 12, 5, 3, 1),
+    "taxi": (886, 743, 542, 346, 219, 162, 85, 45, 28, 13, 7, 4, 2, 1),
+}
+PAPER_POINTS = {"gridworld": None, "taxi": 1296}
+# Source training length: enough for a converged greedy policy (checked and reported).
+SOURCE_EPISODES = {"gridworld": 5000, "taxi": 20000}
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Every parameter of one case study's protocol; saved as ``config.json``.
+
+    Parameters
+    ----------
+    case : {"gridworld", "taxi"}
+    runs, episodes : int
+        Independent target runs per condition, and episodes per run (paper: 500, 500).
+    seed : int
+        Root seed of the source and of every run.
+    source_episodes : int
+        Episodes the source learns (0: the case's default).
+    thresholds : tuple of float
+        BSAS thresholds, one level each (empty: the paper's list for the case).
+    learner : LearnerConfig
+        Parameters of both agents (the paper's by default).
+    noise : float or None
+        Action noise (None: the case's default, 0 for the grid world, 0.1 for the taxi).
+    map : str or None
+        Grid-world map file (None: the package's map).
+    rewards : str
+        Taxi reward preset, ``"paper"`` or ``"gymnasium"``.
+    conditions : tuple of str
+        Target conditions to run.
+    order, algorithm, action_values, concept_uncertainty : str
+        Hierarchy options (SPEC 5, 6).
+    transfer_tau : float or None
+        A separate temperature for advised choices (None: the learner's).
+    """
+
+    case: str
+    runs: int = 500
+    episodes: int = 500
+    seed: int = 0
+    source_episodes: int = 0
+    thresholds: tuple[float, ...] = ()
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    noise: float | None = None
+    map: str | None = None
+    rewards: str = "paper"
+    conditions: tuple[str, ...] = CONDITIONS
+    order: str = "given"
+    algorithm: str = "bsas"
+    action_values: str = "inherit"
+    concept_uncertainty: str = "spread"
+    transfer_tau: float | None = None
+
+    def __post_init__(self) -> None:
+        require(self.case in CASES, f"unknown case {self.case!r}: choose one of {CASES}")
+        for name in ("runs", "episodes"):
+            v = getattr(self, name)
+            require(isinstance(v, int | np.integer) and v >= 1,
+                    f"{name} must be an integer >= 1, got {v!r}")
+        require(isinstance(self.seed, int | np.integer) and self.seed >= 0,
+                f"seed must be a non-negative integer, got {self.seed!r}")
+        require(self.source_episodes >= 0, "source_episodes must be >= 0")
+        unknown = [c for c in self.conditions if c not in CONDITIONS]
+        require(not unknown and len(self.conditions) >= 1,
+                f"unknown condition(s) {unknown}: choose from {CONDITIONS}")
+        require(self.rewards in ("paper", "gymnasium"),
+                f"rewards must be 'paper' or 'gymnasium', got {self.rewards!r}")
+        if not self.source_episodes:
+            object.__setattr__(self, "source_episodes", SOURCE_EPISODES[self.case])
+        if not self.thresholds:
+            object.__setattr__(self, "thresholds", PAPER_THRESHOLDS[self.case])
+        th = tuple(float(t) for t in self.thresholds)
+        require(all(t > 0 for t in th), f"thresholds must be positive, got {th}")
+        require(all(a < b for a, b in zip(th, th[1:], strict=False)),
+                f"thresholds must be strictly increasing, got {th}")
+        object.__setattr__(self, "thresholds", th)
+        object.__setattr__(self, "conditions", tuple(self.conditions))
+        if self.noise is None:
+            object.__setattr__(self, "noise", 0.1 if self.case == "taxi" else 0.0)
+        require(0.0 <= self.noise < 1.0, f"noise must lie in [0, 1), got {self.noise}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready dict."""
+        d = asdict(self)
+        d["thresholds"] = list(self.thresholds)
+        d["conditions"] = list(self.conditions)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ProtocolConfig:
+        """Inverse of :meth:`to_dict`."""
+        d = dict(d)
+        known = set(cls.__dataclass_fields__)
+        extra = sorted(set(d) - known)
+        require(not extra, f"unknown protocol parameter(s) {extra}")
+        d["learner"] = LearnerConfig(**d.get("learner", {}))
+        d["thresholds"] = tuple(d.get("thresholds", ()))
+        d["conditions"] = tuple(d.get("conditions", CONDITIONS))
+        return cls(**d)
+
+    def with_(self, **changes: Any) -> ProtocolConfig:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+
+def make_case(cfg: ProtocolConfig) -> tuple[FiniteWorld, dict[str, Perception]]:
+    """The world and the source and target perceptions of ``cfg.case``."""
+    if cfg.case == "gridworld":
+        from fconcepts.worlds.gridworld import gridworld_case
+
+        return gridworld_case(cfg.map, noise=cfg.noise)
+    from fconcepts.worlds.taxi import taxi_case
+
+    return taxi_case(noise=cfg.noise, rewards=cfg.rewards)
+
+
+def seeds(cfg: ProtocolConfig) -> tuple[np.random.SeedSequence, list[np.random.SeedSequence]]:
+    """The source's seed and one seed per run, spawned from the root seed."""
+    source, runs = np.random.SeedSequence(cfg.seed).spawn(2)
+    return source, runs.spawn(cfg.runs)
+
+
+@dataclass
+class GreedyCheck:
+    """How good a greedy policy is: success rate and mean return over sampled episodes."""
+
+    success_rate: float
+    mean_return: float
+    mean_length: float
+    episodes: int
+
+
+def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
+                 n_episodes: int = 2000, seed: int = 0, max_steps: int = 1000) -> GreedyCheck:
+    """Roll out ``argmax Q`` from the start distribution (wraps the ``greedy_rollouts`` kernel)."""
+    ret = np.zeros(n_episodes)
+    length = np.zeros(n_episodes, np.int64)
+    ok = np.zeros(n_episodes, np.bool_)
+    greedy_rollouts(world.offsets, world.prob, world.next_state, world.reward, world.terminal,
+                    np.cumsum(world.start), np.asarray(percept, np.int64),
+                    np.ascontiguousarray(Q, dtype=np.float64), n_episodes, max_steps,
+                    rng_state(seed), ret, length, ok)
+    return GreedyCheck(float(ok.mean()), float(ret.mean()), float(length.mean()), n_episodes)
+
+
+@dataclass
+class Source:
+    """The trained source agent, its convergence check and its concept hierarchy."""
+
+    Q: np.ndarray
+    U: np.ndarray
+    C: np.ndarray
+    returns: np.ndarray
+    n_cut: int
+    greedy: GreedyCheck
+    optimal: GreedyCheck
+    n_points: int
+    n_dropped: int
+    hierarchy: Hierarchy
+
+
+def train_source(cfg: ProtocolConfig, world: FiniteWorld,
+                 perceptions: dict[str, Perception]) -> Source:
+    """Step 1 of SPEC 7: the source learns, is checked, and its points are clustered."""
+    source_seed, _ = seeds(cfg)
+    agent = QLearner(world, perceptions["source"].percept, cfg.learner)
+    res = agent.learn(cfg.source_episodes, seed=source_seed)
+    check_seed = int(source_seed.generate_state(1)[0])
+    greedy = greedy_check(world, perceptions["source"].percept, res.Q, seed=check_seed,
+                          max_steps=cfg.learner.max_steps)
+    q_star = world.value_iteration(cfg.learner.gamma) if cfg.learner.gamma < 1 else res.Q
+    optimal = greedy_check(world, np.arange(world.n_states), q_star, seed=check_seed,
+                           max_steps=cfg.learner.max_steps)
+    points = points_from_qtable(res.Q, res.U, res.C)
+    hierarchy = Hierarchy.build(points, cfg.thresholds, algorithm=cfg.algorithm,
+                                order=cfg.order, seed=cfg.seed,
+                                action_values=cfg.action_values,
+                                concept_uncertainty=cfg.concept_uncertainty)
+    log.info("source: %d episodes, greedy success %.3f, %d points, %d levels",
+             cfg.source_episodes, greedy.success_rate, points.n_points, hierarchy.n_levels)
+    return Source(res.Q, res.U, res.C, res.returns, res.n_cut, greedy, optimal,
+                  points.n_points, points.n_dropped, hierarchy)
+
+
+def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.ndarray:
+    """Optimal actions of every world state by value iteration, shape (S, m) bool.
+
+    For measurement only (advice quality); no agent ever reads it.
+    """
+    q = world.value_iteration(gamma)
+    return q >= q.max(axis=1, keepdims=True) - tol
+
+
+RUN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal")
+
+
+def run_one(cfg: ProtocolConfig, world: FiniteWorld, target: np.ndarray,
+            policy: TransferPolicy, seed: np.random.SeedSequence,
+            optimal: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Run k of every condition, all from run k's seed (paired). Returns flat arrays
+    ``{condition}/{field}`` of shape (episodes,) for each field of ``RUN_FIELDS``.
+
+    ``optimal`` (world states, actions) only scores the advice; the agents never see it.
+    """
+    out: dict[str, np.ndarray] = {}
+    for cond in cfg.conditions:
+        if cond == "none":
+            agent = QLearner(world, target, cfg.learner)
+            res = agent.learn(cfg.episodes, seed=seed)
+        else:
+            agent = QLearner(world, target, cfg.learner, q_init=policy.initial_q())
+            res = agent.learn(cfg.episodes, seed=seed, transfer=policy, optimal=optimal)
+        for f in RUN_FIELDS:
+            out[f"{cond}/{f}"] = getattr(res, f)
+    return out
+
+
+def transfer_policy(cfg: ProtocolConfig, hierarchy: Hierarchy) -> TransferPolicy:
+    """The paper's transfer policy for ``hierarchy`` (SPEC 7)."""
+    return TransferPolicy(hierarchy, tau=cfg.transfer_tau)

@@ -1,0 +1,167 @@
+"""``fconcepts reproduce``: the paper's protocol for one case study, end to end, into a folder.
+
+Outputs in ``DIR/<case>/``: ``config.json`` (every parameter, the seed, package and dependency
+versions), ``source.npz`` (the source's tables), ``hierarchy.json`` (its concepts, the engine's
+format), ``runs/`` (one file per finished run, for resuming), ``results.npz`` (per-run episode
+returns, lengths, cut flags and advised steps of every condition, shape (runs, episodes)),
+``curves.csv`` (run-mean curves with 95 % bands), the figures, and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from fconcepts._version import __version__
+from fconcepts.errors import InputError, require
+from fconcepts.experiments import (
+    RUN_FIELDS,
+    ProtocolConfig,
+    Source,
+    make_case,
+    optimal_actions,
+    run_one,
+    seeds,
+    train_source,
+    transfer_policy,
+)
+from fconcepts.metrics import mean_band
+from fconcepts.runner import RunStore, atomic_savez, atomic_write_text, run_all
+
+log = logging.getLogger(__name__)
+
+_DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium", "matplotlib")
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, fconcepts and its dependencies."""
+    out = {"python": platform.python_version(), "fconcepts": __version__}
+    for name in _DEPENDENCIES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "missing"
+    return out
+
+
+@dataclass
+class CaseResult:
+    """Everything one case study produced, as arrays (runs, episodes) per condition."""
+
+    config: ProtocolConfig
+    source: Source
+    data: dict[str, dict[str, np.ndarray]]  # condition -> field -> (runs, episodes)
+    folder: Path
+    seconds: float
+    optimal: np.ndarray | None = None  # (world states, actions), for measurement only
+
+
+def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
+    """Create ``folder`` and its config; refuse one holding results of other parameters."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-test.{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"output directory {folder} is not writable ({exc.strerror}); "
+                         "choose another with --out") from exc
+    path = folder / "config.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())["protocol"]
+        except (ValueError, KeyError, TypeError) as exc:
+            if not overwrite:
+                raise InputError(f"{path} is unreadable ({exc}); pass --overwrite to replace "
+                                 "the folder's results") from exc
+            old = None
+        if old != cfg.to_dict():
+            if not overwrite:
+                changed = sorted(k for k in cfg.to_dict() if not old or old.get(k) !=
+                                 cfg.to_dict()[k])
+                raise InputError(
+                    f"{folder} holds results of other parameters (differing: "
+                    f"{', '.join(changed)}); pass --overwrite to replace them, or choose "
+                    "another --out")
+            RunStore(folder).clear()
+    doc = {"format": "fconcepts.reproduce", "version": 1, "protocol": cfg.to_dict(),
+           "versions": versions(), "command": " ".join(sys.argv)}
+    atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+
+
+def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = False,
+             stream: TextIO | None = None, figures: bool = True) -> CaseResult:
+    """Run the full protocol of ``cfg`` into ``out/<case>``; return the results."""
+    from fconcepts.concept_files import save_hierarchy
+
+    t0 = time.perf_counter()
+    folder = Path(out) / cfg.case
+    prepare_folder(folder, cfg, overwrite)
+    world, perceptions = make_case(cfg)
+    source = train_source(cfg, world, perceptions)
+    atomic_savez(folder / "source.npz", {"Q": source.Q, "U": source.U, "C": source.C,
+                                         "returns": source.returns})
+    save_hierarchy(source.hierarchy, folder / "hierarchy.json",
+                   metadata={"case": cfg.case, "protocol": cfg.to_dict()})
+    target = perceptions["target"].percept
+    policy = transfer_policy(cfg, source.hierarchy)
+    _, run_seeds = seeds(cfg)
+    optimal = optimal_actions(world, cfg.learner.gamma) if cfg.learner.gamma < 1 else None
+
+    def make_run():
+        return lambda k: run_one(cfg, world, target, policy, run_seeds[k], optimal)
+
+    keys = [f"{c}/{f}" for c in cfg.conditions for f in RUN_FIELDS]
+    runs = run_all(make_run, cfg.runs, RunStore(folder), keys, jobs, label=cfg.case,
+                   stream=stream)
+    data = {c: {f: np.stack([runs[k][f"{c}/{f}"] for k in range(cfg.runs)]) for f in RUN_FIELDS}
+            for c in cfg.conditions}
+    atomic_savez(folder / "results.npz",
+                 {f"{c}_{f}": data[c][f] for c in cfg.conditions for f in RUN_FIELDS})
+    write_curves(folder / "curves.csv", data)
+    result = CaseResult(cfg, source, data, folder, time.perf_counter() - t0, optimal)
+    from fconcepts.report import write_report
+
+    write_report(result, world, perceptions, figures=figures)
+    return result
+
+
+def write_curves(path: Path, data: dict[str, dict[str, np.ndarray]]) -> None:
+    """``curves.csv``: episode, then per condition the run-mean return and its 95 % band."""
+    cols, header = [], ["episode"]
+    for c, d in data.items():
+        mean, lo, hi = mean_band(d["returns"])
+        cols += [mean, lo, hi]
+        header += [f"{c}_mean", f"{c}_ci_low", f"{c}_ci_high"]
+    n = len(cols[0])
+    table = np.column_stack([np.arange(1, n + 1), *cols])
+    lines = [",".join(header)] + [",".join([str(int(r[0]))] + [repr(float(v)) for v in r[1:]])
+                                  for r in table]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def load_config(path: Path) -> ProtocolConfig:
+    """The protocol saved in a ``config.json`` (for ``--from``)."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except FileNotFoundError as exc:
+        raise InputError(f"config file {path} not found") from exc
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InputError(f"config file {path} is not valid JSON ({exc})") from exc
+    require(isinstance(doc, dict) and doc.get("format") == "fconcepts.reproduce",
+            f"{path} is not an fconcepts reproduce config (format 'fconcepts.reproduce')")
+    require(doc.get("version") == 1, f"{path}: unsupported config version {doc.get('version')}")
+    try:
+        return ProtocolConfig.from_dict(doc["protocol"])
+    except (KeyError, TypeError) as exc:
+        raise InputError(f"{path}: malformed protocol ({exc})") from exc
