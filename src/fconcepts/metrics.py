@@ -11,11 +11,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from scipy import special  # scipy.stats costs a second to import; special has t
 
 from fconcepts.errors import require
 
 PAPER_LEVELS = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+
+
+def t_quantile(p: float, df: int) -> float:
+    """Quantile ``p`` of Student's t with ``df`` degrees of freedom."""
+    return float(special.stdtrit(df, p))
 
 
 def mean_band(x: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray,
@@ -38,7 +43,7 @@ def mean_band(x: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.n
     mean = x.mean(axis=0)
     if x.shape[0] < 2:
         return mean, mean.copy(), mean.copy()
-    half = stats.t.ppf(0.5 + confidence / 2, x.shape[0] - 1) * x.std(axis=0, ddof=1) \
+    half = t_quantile(0.5 + confidence / 2, x.shape[0] - 1) * x.std(axis=0, ddof=1) \
         / np.sqrt(x.shape[0])
     return mean, mean - half, mean + half
 
@@ -152,7 +157,7 @@ def paired_difference(a: np.ndarray, b: np.ndarray,
         return PairedDifference(a.mean(), b.mean(), d.mean(), d.mean(), d.mean(),
                                 1.0 if np.all(d == 0) else 0.0, n)
     se = d.std(ddof=1) / np.sqrt(n)
-    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * se
-    p = float(stats.ttest_rel(a, b).pvalue)
+    half = t_quantile(0.5 + confidence / 2, n - 1) * se
+    p = float(2.0 * special.stdtr(n - 1, -abs(d.mean() / se)))  # two-sided paired t-test
     return PairedDifference(float(a.mean()), float(b.mean()), float(d.mean()),
                             float(d.mean() - half), float(d.mean() + half), p, n)
