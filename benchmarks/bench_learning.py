@@ -55,6 +55,40 @@ def _python_rate(world, n_episodes: int) -> tuple[float, int]:
     return lengths.sum() / dt, int(lengths.sum())
 
 
+def _transfer_rates(quick: bool) -> list[dict]:
+    """Target steps per second on the paper's taxi protocol, without and with transfer."""
+    from fconcepts.experiments import ProtocolConfig, make_case, train_source, transfer_policy
+
+    cfg = ProtocolConfig(case="taxi")
+    world, perceptions = make_case(cfg)
+    source = train_source(cfg, world, perceptions)
+    policy = transfer_policy(cfg, source.hierarchy)
+    target = perceptions["target"].percept
+    runs, episodes = (5, 500) if quick else (40, 500)
+    rates = {}
+    for name, tp in (("none", None), ("hierarchy", policy)):
+        QLearner(world, target, cfg.learner).learn(1, seed=0, transfer=tp)  # compile apart
+        steps, seconds = 0, 0.0
+        for k in range(runs):
+            q0 = None if tp is None else tp.initial_q()
+            agent = QLearner(world, target, cfg.learner, q_init=q0)
+            t0 = time.perf_counter()
+            agent.learn(episodes, seed=k, transfer=tp)
+            seconds += time.perf_counter() - t0
+            steps += agent.steps_done
+        rates[name] = (steps / seconds, steps)
+    params = {"world": "taxi", "runs": runs, "episodes": episodes,
+              "levels": source.hierarchy.n_levels}
+    return [
+        {"name": "target.steps_per_s.none", "value": rates["none"][0], "unit": "steps/s",
+         "params": {**params, "steps": rates["none"][1]}},
+        {"name": "target.steps_per_s.hierarchy", "value": rates["hierarchy"][0],
+         "unit": "steps/s", "params": {**params, "steps": rates["hierarchy"][1]}},
+        {"name": "target.transfer_over_none_speed", "value": rates["hierarchy"][0] /
+         rates["none"][0], "unit": "ratio", "params": params},
+    ]
+
+
 def run(quick: bool = False) -> list[dict]:
     """Measure and return benchmark records ``{name, value, unit, params}``."""
     world, label = bench_world()
@@ -74,4 +108,5 @@ def run(quick: bool = False) -> list[dict]:
          "params": {**params, "steps": p_steps}},
         {"name": "learner.kernel_over_python", "value": k_rate / p_rate, "unit": "ratio",
          "params": params},
+        *(_transfer_rates(quick) if label == "taxi" else []),
     ]
