@@ -71,6 +71,9 @@ class ProtocolConfig:
         Hierarchy options (SPEC 5, 6).
     transfer_tau : float or None
         A separate temperature for advised choices (None: the learner's).
+    concepts : str or None
+        A concept file to transfer instead of the source's own clustering (the source still
+        learns, for the report).
     """
 
     case: str
@@ -89,6 +92,7 @@ class ProtocolConfig:
     action_values: str = "inherit"
     concept_uncertainty: str = "spread"
     transfer_tau: float | None = None
+    concepts: str | None = None
 
     def __post_init__(self) -> None:
         require(self.case in CASES, f"unknown case {self.case!r}: choose one of {CASES}")
@@ -211,10 +215,18 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
     optimal = greedy_check(world, np.arange(world.n_states), q_star, seed=check_seed,
                            max_steps=cfg.learner.max_steps)
     points = points_from_qtable(res.Q, res.U, res.C)
-    hierarchy = Hierarchy.build(points, cfg.thresholds, algorithm=cfg.algorithm,
-                                order=cfg.order, seed=cfg.seed,
-                                action_values=cfg.action_values,
-                                concept_uncertainty=cfg.concept_uncertainty)
+    if cfg.concepts:
+        from fconcepts.concept_files import load
+
+        hierarchy = load(cfg.concepts)
+        require(hierarchy.n_actions == world.n_actions,
+                f"concept file {cfg.concepts} has {hierarchy.n_actions} actions, the "
+                f"{cfg.case} world {world.n_actions}: use a concept file of this world's agents")
+    else:
+        hierarchy = Hierarchy.build(points, cfg.thresholds, algorithm=cfg.algorithm,
+                                    order=cfg.order, seed=cfg.seed,
+                                    action_values=cfg.action_values,
+                                    concept_uncertainty=cfg.concept_uncertainty)
     log.info("source: %d episodes, greedy success %.3f, %d points, %d levels",
              cfg.source_episodes, greedy.success_rate, points.n_points, hierarchy.n_levels)
     return Source(res.Q, res.U, res.C, res.returns, res.n_cut, greedy, optimal,
