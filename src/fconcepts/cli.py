@@ -22,6 +22,8 @@ _COMMAND_MODULES = (
     "fconcepts.cli_concepts",
     "fconcepts.cli_worlds",
     "fconcepts.cli_reproduce",
+    "fconcepts.cli_compare",
+    "fconcepts.cli_sensitivity",
     "fconcepts.cli_bench",
 )
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fconcepts.errors import require
-from fconcepts.experiments import CASES, CONDITIONS, ProtocolConfig
+from fconcepts.experiments import CASES, PAPER_CONDITIONS, ProtocolConfig
 from fconcepts.learning import LearnerConfig
 
 
@@ -165,5 +165,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``reproduce`` command."""
     p = sub.add_parser("reproduce", help="run the paper's protocol and write its report",
                        description=__doc__.split("\n\n")[0])
-    add_protocol_arguments(p, CONDITIONS)
+    add_protocol_arguments(p, PAPER_CONDITIONS)
     p.set_defaults(func=_run)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from fconcepts._kernels.evaluation import greedy_rollouts
+from fconcepts.conditions import CONDITIONS, CaseContext
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import Hierarchy
@@ -26,7 +27,7 @@ from fconcepts.worlds.base import FiniteWorld
 log = logging.getLogger(__name__)
 
 CASES = ("gridworld", "taxi")
-CONDITIONS = ("none", "hierarchy")
+PAPER_CONDITIONS = ("none", "hierarchy")
 
 # The paper's threshold lists (section 7) and its concept counts per level (SPEC 8).
 PAPER_THRESHOLDS = {
@@ -74,6 +75,11 @@ class ProtocolConfig:
     concepts : str or None
         A concept file to transfer instead of the source's own clustering (the source still
         learns, for the report).
+    source_seed : int or None
+        A separate seed for the source (None: spawned from ``seed``), so that several sources
+        can be compared on the same paired target runs.
+    order_seed : int or None
+        Seed of the shuffled BSAS order (None: ``seed``).
     """
 
     case: str
@@ -86,13 +92,15 @@ class ProtocolConfig:
     noise: float | None = None
     map: str | None = None
     rewards: str = "paper"
-    conditions: tuple[str, ...] = CONDITIONS
+    conditions: tuple[str, ...] = PAPER_CONDITIONS
     order: str = "given"
     algorithm: str = "bsas"
     action_values: str = "inherit"
     concept_uncertainty: str = "spread"
     transfer_tau: float | None = None
     concepts: str | None = None
+    source_seed: int | None = None
+    order_seed: int | None = None
 
     def __post_init__(self) -> None:
         require(self.case in CASES, f"unknown case {self.case!r}: choose one of {CASES}")
@@ -105,7 +113,9 @@ class ProtocolConfig:
         require(self.source_episodes >= 0, "source_episodes must be >= 0")
         unknown = [c for c in self.conditions if c not in CONDITIONS]
         require(not unknown and len(self.conditions) >= 1,
-                f"unknown condition(s) {unknown}: choose from {CONDITIONS}")
+                f"unknown condition(s) {unknown}: choose from {', '.join(CONDITIONS)}")
+        require(len(set(self.conditions)) == len(self.conditions),
+                f"conditions repeat: {self.conditions}")
         require(self.rewards in ("paper", "gymnasium"),
                 f"rewards must be 'paper' or 'gymnasium', got {self.rewards!r}")
         if not self.source_episodes:
@@ -138,7 +148,7 @@ class ProtocolConfig:
         require(not extra, f"unknown protocol parameter(s) {extra}")
         d["learner"] = LearnerConfig(**d.get("learner", {}))
         d["thresholds"] = tuple(d.get("thresholds", ()))
-        d["conditions"] = tuple(d.get("conditions", CONDITIONS))
+        d["conditions"] = tuple(d.get("conditions", PAPER_CONDITIONS))
         return cls(**d)
 
     def with_(self, **changes: Any) -> ProtocolConfig:
@@ -160,6 +170,8 @@ def make_case(cfg: ProtocolConfig) -> tuple[FiniteWorld, dict[str, Perception]]:
 def seeds(cfg: ProtocolConfig) -> tuple[np.random.SeedSequence, list[np.random.SeedSequence]]:
     """The source's seed and one seed per run, spawned from the root seed."""
     source, runs = np.random.SeedSequence(cfg.seed).spawn(2)
+    if cfg.source_seed is not None:
+        source = np.random.SeedSequence(cfg.source_seed).spawn(1)[0]
     return source, runs.spawn(cfg.runs)
 
 
@@ -224,7 +236,8 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
                 f"{cfg.case} world {world.n_actions}: use a concept file of this world's agents")
     else:
         hierarchy = Hierarchy.build(points, cfg.thresholds, algorithm=cfg.algorithm,
-                                    order=cfg.order, seed=cfg.seed,
+                                    order=cfg.order,
+                                    seed=cfg.seed if cfg.order_seed is None else cfg.order_seed,
                                     action_values=cfg.action_values,
                                     concept_uncertainty=cfg.concept_uncertainty)
     log.info("source: %d episodes, greedy success %.3f, %d points, %d levels",
@@ -242,25 +255,33 @@ def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.n
     return q >= q.max(axis=1, keepdims=True) - tol
 
 
-RUN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal")
+RUN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal", "level_advised",
+              "level_optimal")
 
 
-def run_one(cfg: ProtocolConfig, world: FiniteWorld, target: np.ndarray,
-            policy: TransferPolicy, seed: np.random.SeedSequence,
+def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str, Perception],
+                 source: Source) -> CaseContext:
+    """What every run of the case shares (see :mod:`fconcepts.conditions`)."""
+    return CaseContext(world, source.hierarchy, source.Q, source.U,
+                       perceptions["source"].percept, perceptions["target"].percept,
+                       cfg.transfer_tau)
+
+
+def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
             optimal: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Run k of every condition, all from run k's seed (paired). Returns flat arrays
-    ``{condition}/{field}`` of shape (episodes,) for each field of ``RUN_FIELDS``.
+    ``{condition}/{field}`` for each field of ``RUN_FIELDS``: per episode (episodes,), and per
+    hierarchy level (H + 1,) for ``level_*``.
 
     ``optimal`` (world states, actions) only scores the advice; the agents never see it.
     """
     out: dict[str, np.ndarray] = {}
     for cond in cfg.conditions:
-        if cond == "none":
-            agent = QLearner(world, target, cfg.learner)
-            res = agent.learn(cfg.episodes, seed=seed)
-        else:
-            agent = QLearner(world, target, cfg.learner, q_init=policy.initial_q())
-            res = agent.learn(cfg.episodes, seed=seed, transfer=policy, optimal=optimal)
+        setup = CONDITIONS[cond].setup(ctx, seed)
+        agent = QLearner(ctx.world, ctx.target_percept, cfg.learner, q_init=setup.q_init)
+        res = agent.learn(cfg.episodes, seed=seed, transfer=setup.transfer,
+                          optimal=optimal if setup.transfer is not None else None,
+                          reuse=setup.reuse)
         for f in RUN_FIELDS:
             out[f"{cond}/{f}"] = getattr(res, f)
     return out

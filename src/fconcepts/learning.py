@@ -20,7 +20,7 @@ from fconcepts.errors import InputError, require
 from fconcepts.worlds.base import FiniteWorld
 
 if TYPE_CHECKING:
-    from fconcepts.transfer import TransferPolicy
+    from fconcepts.transfer import PolicyReuse, TransferPolicy
 
 SeedLike = int | np.random.SeedSequence | None
 
@@ -107,6 +107,9 @@ class LearningResult:
         The learner's tables after the episodes (copies).
     C : ndarray of shape (n_ids, n_actions), int64
         Visit counts.
+    level_advised, level_optimal : ndarray of shape (H + 1,), int64
+        Advised steps per hierarchy level (index 1..H; index 0 unused), and how many of them
+        advised an optimal best action. Empty (shape (1,)) without transfer.
     """
 
     returns: np.ndarray
@@ -117,6 +120,8 @@ class LearningResult:
     Q: np.ndarray
     U: np.ndarray
     C: np.ndarray
+    level_advised: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
+    level_optimal: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
 
     @property
     def n_cut(self) -> int:
@@ -195,13 +200,15 @@ class QLearner:
 
     def learn(self, n_episodes: int, seed: SeedLike = None,
               transfer: TransferPolicy | None = None,
-              optimal: np.ndarray | None = None) -> LearningResult:
+              optimal: np.ndarray | None = None,
+              reuse: PolicyReuse | None = None) -> LearningResult:
         """Run ``n_episodes`` episodes; return their outcomes and the tables after them.
 
         Wraps :func:`fconcepts._kernels.learning.run_episodes`. ``seed`` seeds the random
         stream on the first call (later calls continue it unless a seed is given again).
         ``transfer`` lets a concept hierarchy choose actions (SPEC 7). ``optimal`` (n_states,
         n_actions) bool marks the world's optimal actions, to score the advice (diagnostic).
+        ``reuse`` is a known-mapping baseline: pi-reuse of a past policy over world states.
         """
         require(int(n_episodes) == n_episodes and n_episodes >= 1,
                 f"n_episodes must be an integer >= 1, got {n_episodes}")
@@ -223,6 +230,16 @@ class QLearner:
         out = (np.zeros(n_episodes), np.zeros(n_episodes, np.int64),
                np.zeros(n_episodes, np.bool_), np.zeros(n_episodes, np.int64),
                np.zeros(n_episodes, np.int64))
+        per_level = (np.zeros(t.H + 1, np.int64), np.zeros(t.H + 1, np.int64))
+        if reuse is None:
+            r_policy, psi0, upsilon = np.zeros(0, np.int64), 0.0, 1.0
+        else:
+            r_policy = np.ascontiguousarray(reuse.policy, dtype=np.int64)
+            require(r_policy.shape == (w.n_states,) and bool(np.all((r_policy >= 0)
+                                                                    & (r_policy < m))),
+                    f"reuse policy must give an action in [0, {m}) for each of the world's "
+                    f"{w.n_states} states")
+            psi0, upsilon = float(reuse.psi), float(reuse.upsilon)
         by_steps = cfg.tau_unit == "step"
         steps = run_episodes(
             w.offsets, w.prob, w.next_state, w.reward, w.terminal, self._start_cdf, self._percept,
@@ -232,14 +249,16 @@ class QLearner:
             self.steps_done if by_steps else self.episodes_done,
             n_episodes, int(cfg.max_steps),
             t.H, t.center_q, t.center_u, t.action_values, t.level_offsets, t.top, t.tau,
-            t.level_mode, t.query_mode, t.query_q, t.query_u, opt, *out)
+            t.level_mode, t.query_mode, t.query_q, t.query_u, opt, r_policy, psi0, upsilon,
+            *out, *per_level)
         self.episodes_done += n_episodes
         self.steps_done += int(steps)
         if not np.all(np.isfinite(self.Q)):
             raise FloatingPointError(
                 "Q became NaN or infinite: the rewards are too large for these alpha/gamma; "
                 "rescale the rewards or lower gamma")
-        return LearningResult(*out, Q=self.Q.copy(), U=self.U.copy(), C=self.C.copy())
+        return LearningResult(*out, Q=self.Q.copy(), U=self.U.copy(), C=self.C.copy(),
+                              level_advised=per_level[0], level_optimal=per_level[1])
 
 
 def learn(world: FiniteWorld, n_episodes: int, *, percept: np.ndarray | None = None,

@@ -7,6 +7,7 @@ shape the runner produces for each condition.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -161,3 +162,163 @@ def paired_difference(a: np.ndarray, b: np.ndarray,
     p = float(2.0 * special.stdtr(n - 1, -abs(d.mean() / se)))  # two-sided paired t-test
     return PairedDifference(float(a.mean()), float(b.mean()), float(d.mean()),
                             float(d.mean() - half), float(d.mean() + half), p, n)
+
+
+# ---- transfer metrics (Taylor and Stone 2009), with bootstrap intervals over runs -----------
+
+JUMPSTART_EPISODES = 10
+ASYMPTOTE_EPISODES = 50
+
+
+def bootstrap_ci(data: np.ndarray, statistic, n_resamples: int = 2000, seed: int = 0,
+                 confidence: float = 0.95, method: str = "BCa") -> tuple[float, float]:
+    """Bootstrap interval of ``statistic`` over the runs (rows) of ``data`` (scipy).
+
+    ``statistic`` takes an array of run indices (a resample) and returns a number; every
+    condition is resampled with the same indices, so paired comparisons stay paired.
+    """
+    from scipy import stats  # slow to import; only the comparison needs it
+
+    n = data.shape[0] if hasattr(data, "shape") else len(data)
+    idx = np.arange(n)
+    values = np.asarray([statistic(idx)], dtype=float)
+    if n < 2:
+        return float(values[0]), float(values[0])
+    with warnings.catch_warnings():  # a constant statistic (e.g. the baseline against itself)
+        warnings.simplefilter("ignore")
+        res = stats.bootstrap((idx,), statistic, vectorized=False, paired=True,
+                              n_resamples=n_resamples, confidence_level=confidence,
+                              method=method, rng=np.random.default_rng(seed))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if not (np.isfinite(lo) and np.isfinite(hi)):  # degenerate (constant) statistic
+        return float(values[0]), float(values[0])
+    return lo, hi
+
+
+def bootstrap_mean_ci(x: np.ndarray, n_resamples: int = 2000, seed: int = 0,
+                      confidence: float = 0.95) -> tuple[float, float]:
+    """BCa bootstrap interval of the mean of ``x`` (one value per run)."""
+    x = np.asarray(x, dtype=float)
+    if np.all(x == x[0]):
+        return float(x[0]), float(x[0])
+    return bootstrap_ci(x, lambda i: x[i].mean(), n_resamples, seed, confidence)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One row of ``metrics.csv``."""
+
+    case: str
+    condition: str
+    metric: str
+    value: float
+    ci_low: float
+    ci_high: float
+    p_value: float | None
+
+
+def _bootstrap_p(diffs: np.ndarray) -> float:
+    """Two-sided bootstrap p-value of a difference being 0, from its resampled values."""
+    n = diffs.size
+    below = (np.count_nonzero(diffs <= 0) + 1) / (n + 1)
+    above = (np.count_nonzero(diffs >= 0) + 1) / (n + 1)
+    return float(min(1.0, 2 * min(below, above)))
+
+
+def transfer_metrics(case: str, returns: dict[str, np.ndarray],
+                     advice: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+                     baseline: str = "none", control: str = "shuffled",
+                     levels: Sequence[float] = PAPER_LEVELS, n_resamples: int = 1000,
+                     seed: int = 0) -> list[Metric]:
+    """The field's transfer metrics of every condition against ``baseline``.
+
+    Parameters
+    ----------
+    case : str
+        Case name written in every row.
+    returns : dict of str to ndarray of shape (n_runs, n_episodes)
+        Per-run episode returns of each condition, paired by run.
+    advice : dict of str to (ndarray, ndarray) of shape (n_runs,), optional
+        Advised steps and advised steps with an optimal advised best action, per run.
+    baseline, control : str
+        The reference condition of the tests, and the control of the advice quality.
+    levels : sequence of float
+        The x % of max levels of the time-to-threshold metrics (SPEC 8).
+    n_resamples : int
+        Bootstrap resamples.
+    seed : int
+        Seed of the resampling.
+
+    Returns
+    -------
+    list of Metric
+        ``jumpstart`` (mean return over the first 10 episodes, minus the baseline's),
+        ``asymptotic`` (mean return of the last 50), ``total_reward`` (area under the curve:
+        the mean over runs of the summed returns), ``transfer_ratio`` ((A - A_base) / A_base
+        with A the area between the run-mean curve and the floor ``min`` of the baseline's
+        run-mean curve, so that areas are positive however negative the rewards),
+        ``time_to_40`` ... (the SPEC 8 single-curve figure, 0 =
+        never) and ``advice_quality`` (share of advised steps whose advised best action is
+        optimal). Intervals are bootstrap 95 % intervals over runs (BCa for means, percentile
+        for the curve figures); p-values are paired t-tests against the baseline for the
+        per-run means, paired bootstrap for the curve figures, and a paired t-test against
+        ``control`` for the advice quality.
+    """
+    base = returns[baseline]
+    n_ep = base.shape[1]
+    j = min(JUMPSTART_EPISODES, n_ep)
+    a = min(ASYMPTOTE_EPISODES, n_ep)
+    targets = reward_levels(base.mean(axis=0), levels)
+    base_area = base.sum(axis=1)
+    floor_area = base.mean(axis=0).min() * n_ep  # the transfer ratio's floor, fixed
+    rows: list[Metric] = []
+    rng = np.random.default_rng(seed)
+    boot_idx = rng.integers(0, base.shape[0], size=(n_resamples, base.shape[0]))
+
+    def curve_figure(x, idx):
+        e = episodes_to_reach(x[idx].mean(axis=0), targets).astype(float)
+        e[e == 0] = n_ep + 1
+        return e
+
+    base_boot = np.array([curve_figure(base, i) for i in boot_idx])
+    for name, x in returns.items():
+        first = x[:, :j].mean(axis=1) - base[:, :j].mean(axis=1)
+        last = x[:, -a:].mean(axis=1)
+        area = x.sum(axis=1)
+        is_base = name == baseline
+        p_first = None if is_base else paired_difference(x[:, :j].mean(axis=1),
+                                                         base[:, :j].mean(axis=1)).p_value
+        p_last = None if is_base else paired_difference(last, base[:, -a:].mean(axis=1)).p_value
+        p_area = None if is_base else paired_difference(area, base_area).p_value
+        for metric, values, p in (("jumpstart", first, p_first), ("asymptotic", last, p_last),
+                                  ("total_reward", area, p_area)):
+            lo, hi = bootstrap_mean_ci(values, n_resamples, seed)
+            rows.append(Metric(case, name, metric, float(values.mean()), lo, hi, p))
+        def ratio_of(i, area=area):
+            above = base_area[i].mean() - floor_area
+            return (area[i].mean() - base_area[i].mean()) / (above if above > 0 else np.nan)
+
+        ratio = ratio_of(np.arange(area.size))
+        lo, hi = bootstrap_ci(area, ratio_of, n_resamples, seed)
+        rows.append(Metric(case, name, "transfer_ratio", float(ratio), lo, hi, p_area))
+        point = episodes_to_reach(x.mean(axis=0), targets)
+        boot = np.array([curve_figure(x, i) for i in boot_idx])
+        lo_q, hi_q = np.quantile(boot, [0.025, 0.975], axis=0, method="inverted_cdf")
+        for li, lev in enumerate(levels):
+            p = None if is_base else _bootstrap_p(boot[:, li] - base_boot[:, li])
+            rows.append(Metric(case, name, f"time_to_{int(round(lev * 100))}",
+                               float(point[li]), float(0 if lo_q[li] > n_ep else lo_q[li]),
+                               float(0 if hi_q[li] > n_ep else hi_q[li]), p))
+    for name, (adv, good) in (advice or {}).items():
+        if adv.sum() == 0:
+            continue
+        quality = good.sum() / adv.sum()
+        lo, hi = bootstrap_ci(adv, lambda i, adv=adv, good=good:
+                              good[i].sum() / max(adv[i].sum(), 1), n_resamples, seed)
+        p = None
+        if control in (advice or {}) and name != control:
+            per_run = good / np.maximum(adv, 1)
+            c_adv, c_good = advice[control]
+            p = paired_difference(per_run, c_good / np.maximum(c_adv, 1)).p_value
+        rows.append(Metric(case, name, "advice_quality", float(quality), lo, hi, p))
+    return rows

@@ -28,12 +28,12 @@ from fconcepts.experiments import (
     RUN_FIELDS,
     ProtocolConfig,
     Source,
+    case_context,
     make_case,
     optimal_actions,
     run_one,
     seeds,
     train_source,
-    transfer_policy,
 )
 from fconcepts.metrics import mean_band
 from fconcepts.runner import RunStore, atomic_savez, atomic_write_text, run_all
@@ -113,13 +113,12 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
                                          "returns": source.returns})
     save_hierarchy(source.hierarchy, folder / "hierarchy.json",
                    metadata={"case": cfg.case, "protocol": cfg.to_dict()})
-    target = perceptions["target"].percept
-    policy = transfer_policy(cfg, source.hierarchy)
+    ctx = case_context(cfg, world, perceptions, source)
     _, run_seeds = seeds(cfg)
     optimal = optimal_actions(world, cfg.learner.gamma) if cfg.learner.gamma < 1 else None
 
     def make_run():
-        return lambda k: run_one(cfg, world, target, policy, run_seeds[k], optimal)
+        return lambda k: run_one(cfg, ctx, run_seeds[k], optimal)
 
     keys = [f"{c}/{f}" for c in cfg.conditions for f in RUN_FIELDS]
     runs = run_all(make_run, cfg.runs, RunStore(folder), keys, jobs, label=cfg.case,

@@ -94,6 +94,34 @@ class TransferPolicy:
         return np.array(self._arrays.action_values[self._arrays.top], dtype=np.float64)
 
 
+@dataclass(frozen=True, eq=False)
+class PolicyReuse:
+    """Probabilistic policy reuse (Fernandez and Veloso, 2006), a known-mapping baseline.
+
+    In every episode the agent follows ``policy`` (one action per *world* state: it needs the
+    true state mapping) with probability ``psi``, which starts at ``psi`` and is multiplied by
+    ``upsilon`` after every step; otherwise it uses its own softmax (the original uses
+    epsilon-greedy; here the learner's exploration is kept so that only the reuse differs).
+
+    Parameters
+    ----------
+    policy : ndarray of shape (n_world_states,), int
+        The past policy's action in each world state.
+    psi : float
+        Reuse probability at the start of an episode, in [0, 1].
+    upsilon : float
+        Decay of psi per step, in [0, 1].
+    """
+
+    policy: np.ndarray
+    psi: float = 1.0
+    upsilon: float = 0.95
+
+    def __post_init__(self) -> None:
+        require(0.0 <= self.psi <= 1.0, f"psi must lie in [0, 1], got {self.psi}")
+        require(0.0 <= self.upsilon <= 1.0, f"upsilon must lie in [0, 1], got {self.upsilon}")
+
+
 def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,
                   n_actions: int) -> _KernelTransfer:
     """The kernel's transfer arguments; ``H = 0`` (no transfer) when ``policy`` is None."""

@@ -93,7 +93,9 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                  n_episodes, max_steps,
                  H, center_q, center_u, action_values, level_offsets, top, transfer_tau,
                  level_mode, query_mode, query_q, query_u, optimal,
-                 out_return, out_length, out_cut, out_advised, out_good):
+                 reuse_policy, psi0, upsilon,
+                 out_return, out_length, out_cut, out_advised, out_good,
+                 out_level_advised, out_level_good):
     """Run ``n_episodes`` of Q-learning with uncertainty, optionally with transfer.
 
     World: ``offsets, prob, next_state, reward, terminal`` (flat outcome lists), ``start_cdf``
@@ -105,11 +107,16 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     tau_min``. With ``H >= 1`` the hierarchy arrays advise states visited ``M < H`` times
     (SPEC 7); ``H = 0`` turns transfer off. ``transfer_tau <= 0`` means the learner's own tau.
     ``optimal`` (S_w, m) bool, if it has rows, marks optimal actions to score advice.
+    ``reuse_policy`` (S_w,), if it has entries, is a past policy over *world* states reused by
+    pi-reuse (Fernandez and Veloso 2006): each step follows it with probability psi, which
+    starts at ``psi0`` every episode and is multiplied by ``upsilon`` after every step.
     Per-episode outputs: return, length, cut at ``max_steps``, steps advised, advised steps
-    whose advised best action is optimal. Returns the total number of steps.
+    whose advised best action is optimal; per level (index 1..H, accumulated): advised steps
+    and optimal ones. Returns the total number of steps.
     """
     m = Q.shape[1]
     score = optimal.shape[0] > 0
+    reuse = reuse_policy.shape[0] > 0
     point_q = np.empty(m)
     point_u = np.empty(m)
     buf = np.empty(m)
@@ -124,6 +131,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
         advised = 0
         good = 0
         cut = True
+        psi = psi0
         tau = tau_scale * np.exp(-tau_decay * counter) + tau_min
         while steps < max_steps:
             if tau_by_steps:
@@ -133,13 +141,17 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
             for i in range(m):
                 if C[s, i] > M:
                     M = C[s, i]
-            if M < H:
+            if reuse and uniform(rng_state) < psi:
+                a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
+            elif M < H:
                 fh = _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q,
                                        query_u, center_q, center_u, level_offsets, top,
                                        point_q, point_u)
                 a = _softmax_sample(action_values[fh], transfer_tau if transfer_tau > 0.0
                                     else tau, rng_state, buf)
                 advised += 1
+                level = 1 if level_mode == LEVEL_FLAT else H - M
+                out_level_advised[level] += 1
                 if score:
                     best = 0
                     for i in range(1, m):
@@ -147,6 +159,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                             best = i
                     if optimal[s_w, best]:
                         good += 1
+                        out_level_good[level] += 1
             else:
                 a = _softmax_sample(Q[s], tau, rng_state, buf)
             # -- world step: sample an outcome of (s_w, a)
@@ -176,6 +189,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                 U[s, a] = U0
             ret += r
             steps += 1
+            psi *= upsilon
             if tau_by_steps:
                 counter += 1
             if terminal[k]:

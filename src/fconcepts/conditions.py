@@ -1,0 +1,150 @@
+"""The target conditions the runner knows: the paper's method, its ablations, controls and
+known-mapping references (baselines issue).
+
+Every condition turns the case's shared context (the source, its hierarchy, the world) and run
+k's seed into a :class:`RunSetup`: the target's initial Q, an optional transfer policy and an
+optional policy reuse. Run k of every condition draws from the same seed, so conditions are
+compared run by run. Conditions marked ``uses_mapping`` need the true world-state mapping that
+the paper's method does without; they are references, never the method.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from fconcepts.hierarchy import Hierarchy
+from fconcepts.transfer import PolicyReuse, TransferPolicy
+from fconcepts.worlds.base import FiniteWorld
+
+
+@dataclass(frozen=True)
+class CaseContext:
+    """What every run of a case shares, computed once before the runs.
+
+    ``source_percept`` and ``target_percept`` map world states to each agent's ids; only the
+    known-mapping conditions and the measurements read the world state.
+    """
+
+    world: FiniteWorld
+    hierarchy: Hierarchy
+    source_Q: np.ndarray
+    source_U: np.ndarray
+    source_percept: np.ndarray
+    target_percept: np.ndarray
+    transfer_tau: float | None = None
+
+    @property
+    def n_target_ids(self) -> int:
+        return int(self.target_percept.max()) + 1
+
+    def policy(self, **kw) -> TransferPolicy:
+        return TransferPolicy(self.hierarchy, tau=self.transfer_tau, **kw)
+
+    def oracle_q(self) -> np.ndarray:
+        """The source's Q carried to the target's ids through the true mapping (mean over the
+        world states that share a target id)."""
+        m = self.world.n_actions
+        q_world = self.source_Q[self.source_percept]
+        out = np.zeros((self.n_target_ids, m))
+        np.add.at(out, self.target_percept, q_world)
+        counts = np.bincount(self.target_percept, minlength=self.n_target_ids)
+        return out / np.maximum(counts, 1)[:, None]
+
+    def source_greedy(self) -> np.ndarray:
+        """The source's greedy action in every world state (ties: lowest action)."""
+        return self.source_Q[self.source_percept].argmax(axis=1).astype(np.int64)
+
+    def source_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The source's functional point (q, u) of every world state (eq. 6); states with
+        L = 0 get q = 0, u = 0."""
+        Q = self.source_Q[self.source_percept]
+        U = self.source_U[self.source_percept]
+        L = np.linalg.norm(Q, axis=1, keepdims=True)
+        safe = np.where(L > 0, L, 1.0)
+        return np.where(L > 0, Q / safe, 0.0), np.where(L > 0, U / safe, 0.0)
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """How one target run starts and acts."""
+
+    q_init: np.ndarray | None = None
+    transfer: TransferPolicy | None = None
+    reuse: PolicyReuse | None = None
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A named condition: its description and how it sets up a run."""
+
+    name: str
+    description: str
+    uses_mapping: bool
+    setup: Callable[[CaseContext, np.random.SeedSequence], RunSetup]
+
+
+def _paper(ctx, seed):
+    p = ctx.policy()
+    return RunSetup(p.initial_q(), p)
+
+
+def _flat(ctx, seed):
+    p = ctx.policy(levels="flat")
+    return RunSetup(p.initial_q(), p)
+
+
+def _top_init(ctx, seed):
+    return RunSetup(ctx.policy().initial_q())
+
+
+def shuffled_arrays(arrays, rng: np.random.Generator):
+    """The hierarchy's action_values permuted among the concepts of each level."""
+    av = np.array(arrays.action_values, dtype=np.float64)
+    off = arrays.level_offsets
+    for lo, hi in zip(off[:-1], off[1:], strict=True):
+        av[lo:hi] = av[lo + rng.permutation(hi - lo)]
+    return arrays._replace(action_values=av)
+
+
+def _shuffled(ctx, seed):
+    # a permutation per run, from the run's own seed (so it is paired and reproducible)
+    rng = np.random.default_rng(np.random.SeedSequence(seed.entropy,
+                                                       spawn_key=(*seed.spawn_key, 1)))
+    p = TransferPolicy(shuffled_arrays(ctx.hierarchy.to_arrays(), rng), tau=ctx.transfer_tau)
+    return RunSetup(p.initial_q(), p)
+
+
+def _oracle_q(ctx, seed):
+    return RunSetup(ctx.oracle_q())
+
+
+def _pi_reuse(ctx, seed):
+    return RunSetup(reuse=PolicyReuse(ctx.source_greedy()))
+
+
+def _oracle_query(ctx, seed):
+    p = ctx.policy(query_points=ctx.source_points())
+    return RunSetup(p.initial_q(), p)
+
+
+CONDITIONS: dict[str, Condition] = {c.name: c for c in (
+    Condition("none", "Q = 0, no transfer (the paper's baseline)", False,
+              lambda ctx, seed: RunSetup()),
+    Condition("hierarchy", "the paper's method: level H - M while M < H (SPEC 7)", False,
+              _paper),
+    Condition("flat", "level-1 concepts only, while M < H", False, _flat),
+    Condition("top-init", "Q initialised from the top concept; no concept used afterwards",
+              False, _top_init),
+    Condition("shuffled", "the paper's method with action_values permuted among the concepts "
+              "of each level (control)", False, _shuffled),
+    Condition("oracle-q", "Q initialised from the source's Q through the true mapping "
+              "(known-mapping bound)", True, _oracle_q),
+    Condition("pi-reuse", "probabilistic policy reuse of the source's greedy policy through "
+              "the true mapping, psi = 1, upsilon = 0.95 (Fernandez and Veloso 2006)", True,
+              _pi_reuse),
+    Condition("oracle-query", "the paper's method, concepts looked up with the source's point "
+              "of the true state (diagnostic)", True, _oracle_query),
+)}
