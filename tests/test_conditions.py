@@ -7,8 +7,14 @@ import numpy as np
 import pytest
 
 from fconcepts.cli import main
-from fconcepts.conditions import CONDITIONS, CaseContext, shuffled_arrays
-from fconcepts.experiments import ProtocolConfig, make_case, seeds, train_source
+from fconcepts.conditions import CONDITIONS, IDENTIFICATION, shuffled_arrays
+from fconcepts.experiments import (
+    ProtocolConfig,
+    case_context,
+    make_case,
+    seeds,
+    train_source,
+)
 from fconcepts.learning import LearnerConfig, QLearner
 from fconcepts.sensitivity import N_ORDERS, N_SOURCES, variants
 from fconcepts.transfer import PolicyReuse, TransferPolicy
@@ -20,9 +26,7 @@ def grid():
     cfg = ProtocolConfig(case="gridworld", runs=3, episodes=20, source_episodes=300)
     world, perceptions = make_case(cfg)
     source = train_source(cfg, world, perceptions)
-    ctx = CaseContext(world, source.hierarchy, source.Q, source.U,
-                      perceptions["source"].percept, perceptions["target"].percept)
-    return cfg, ctx, seeds(cfg)[1]
+    return cfg, case_context(cfg, world, perceptions, source), seeds(cfg)[1]
 
 
 def test_none_and_top_init_differ_only_in_initial_q(grid):
@@ -148,7 +152,8 @@ def test_compare_end_to_end(tmp_path, capsys):
     assert metrics == {"jumpstart", "asymptotic", "total_reward", "transfer_ratio",
                        "advice_quality", *(f"time_to_{x}" for x in range(40, 100, 10))}
     quality = {r["condition"] for r in rows if r["metric"] == "advice_quality"}
-    assert quality == {"hierarchy", "flat", "shuffled", "oracle-query"}
+    assert quality == {"hierarchy", "flat", "shuffled", "oracle-query",
+                       *(c.name for c in IDENTIFICATION)}
     for r in rows:
         assert float(r["ci_low"]) <= float(r["value"]) + 1e-9 or r["metric"].startswith("time")
     md = (out / "gridworld" / "compare.md").read_text()

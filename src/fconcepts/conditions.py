@@ -15,7 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fconcepts import identification as ident
+from fconcepts.errors import require
 from fconcepts.hierarchy import Hierarchy
+from fconcepts.identification import SourceModel
 from fconcepts.transfer import PolicyReuse, TransferPolicy
 from fconcepts.worlds.base import FiniteWorld
 
@@ -35,6 +38,7 @@ class CaseContext:
     source_percept: np.ndarray
     target_percept: np.ndarray
     transfer_tau: float | None = None
+    source_model: SourceModel | None = None  # the source's own empirical model (issue 7)
 
     @property
     def n_target_ids(self) -> int:
@@ -130,6 +134,71 @@ def _oracle_query(ctx, seed):
     return RunSetup(p.initial_q(), p)
 
 
+# -- mapping-free identification (issue 7; docs/identification.md). These read only the
+# source's concepts, its Q and its own empirical model, never the world state or a mapping.
+
+def _cached(ctx: CaseContext, key: str, make):
+    """A per-case value computed once (the context is shared by all runs of a case)."""
+    cache = ctx.__dict__.setdefault("_ident_cache", {})
+    if key not in cache:
+        cache[key] = make()
+    return cache[key]
+
+
+def _model(ctx: CaseContext) -> SourceModel:
+    require(ctx.source_model is not None,
+            "this condition needs the source's empirical model (CaseContext.source_model)")
+    return ctx.source_model
+
+
+def _scaled(ctx: CaseContext):
+    return _cached(ctx, "scaled", lambda: ident.scaled_arrays(
+        ctx.hierarchy.to_arrays(), ident.concept_norms(ctx.hierarchy, ctx.source_Q)))
+
+
+def _unit_top(ctx: CaseContext) -> np.ndarray:
+    return np.array(ctx.hierarchy.top_concept().action_values, dtype=np.float64)
+
+
+def _scaled_advice(ctx, seed, handover=False):
+    p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, handover=handover)
+    return RunSetup(_unit_top(ctx), p)
+
+
+def _reward_signature(ctx, seed, handover=False):
+    sig = _cached(ctx, "signature", lambda: ident.signature_identification(
+        ctx.hierarchy, _model(ctx), level=1))
+    p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, identification=sig,
+                       handover=handover)
+    return RunSetup(_unit_top(ctx), p)
+
+
+def _localisation(ctx, seed, handover=False):
+    loc = _cached(ctx, "localisation", lambda: ident.localisation(_model(ctx), ctx.source_Q))
+    p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
+                       handover=handover)
+    return RunSetup(_unit_top(ctx), p)
+
+
+IDENTIFICATION = (
+    Condition("scaled-advice", "the paper's lookup, advising with action_values in the "
+              "source's units (times the mean L of the states a concept covers)", False,
+              _scaled_advice),
+    Condition("reward-signature", "level-1 concept whose reward signature (the source's mean "
+              "reward per action) best explains the target's rewards in the state; the "
+              "paper's lookup before any try; scaled advice", False, _reward_signature),
+    Condition("localisation", "a belief per target state over the source's own states, "
+              "filtered with the source's empirical model; advice = posterior mean of the "
+              "source's Q", False, _localisation),
+    Condition("localisation-handover", "localisation, and Q(s) seeded with the posterior mean "
+              "of the source's Q when the advice of s ends", False,
+              lambda ctx, seed: _localisation(ctx, seed, handover=True)),
+    Condition("scaled-handover", "scaled-advice, and Q(s) seeded with the advised values "
+              "when the advice of s ends", False,
+              lambda ctx, seed: _scaled_advice(ctx, seed, handover=True)),
+)
+
+
 CONDITIONS: dict[str, Condition] = {c.name: c for c in (
     Condition("none", "Q = 0, no transfer (the paper's baseline)", False,
               lambda ctx, seed: RunSetup()),
@@ -147,4 +216,5 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
               _pi_reuse),
     Condition("oracle-query", "the paper's method, concepts looked up with the source's point "
               "of the true state (diagnostic)", True, _oracle_query),
+    *IDENTIFICATION,
 )}

@@ -19,6 +19,7 @@ from fconcepts.conditions import CONDITIONS, CaseContext
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import Hierarchy
+from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner, rng_state
 from fconcepts.perception import Perception
 from fconcepts.transfer import TransferPolicy
@@ -212,6 +213,7 @@ class Source:
     n_points: int
     n_dropped: int
     hierarchy: Hierarchy
+    model: SourceModel | None = None  # its empirical model over its own ids (issue 7)
 
 
 def train_source(cfg: ProtocolConfig, world: FiniteWorld,
@@ -219,7 +221,9 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
     """Step 1 of SPEC 7: the source learns, is checked, and its points are clustered."""
     source_seed, _ = seeds(cfg)
     agent = QLearner(world, perceptions["source"].percept, cfg.learner)
-    res = agent.learn(cfg.source_episodes, seed=source_seed)
+    res = agent.learn(cfg.source_episodes, seed=source_seed, record_outcomes=True)
+    model = SourceModel.from_outcome_counts(world, perceptions["source"].percept,
+                                            res.outcome_counts)
     check_seed = int(source_seed.generate_state(1)[0])
     greedy = greedy_check(world, perceptions["source"].percept, res.Q, seed=check_seed,
                           max_steps=cfg.learner.max_steps)
@@ -243,7 +247,7 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
     log.info("source: %d episodes, greedy success %.3f, %d points, %d levels",
              cfg.source_episodes, greedy.success_rate, points.n_points, hierarchy.n_levels)
     return Source(res.Q, res.U, res.C, res.returns, res.n_cut, greedy, optimal,
-                  points.n_points, points.n_dropped, hierarchy)
+                  points.n_points, points.n_dropped, hierarchy, model)
 
 
 def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.ndarray:
@@ -264,7 +268,7 @@ def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str,
     """What every run of the case shares (see :mod:`fconcepts.conditions`)."""
     return CaseContext(world, source.hierarchy, source.Q, source.U,
                        perceptions["source"].percept, perceptions["target"].percept,
-                       cfg.transfer_tau)
+                       cfg.transfer_tau, source.model)
 
 
 def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fconcepts._kernels.identification import IDENT_LOCALISE
 from fconcepts._kernels.learning import run_episodes
 from fconcepts.errors import InputError, require
 from fconcepts.worlds.base import FiniteWorld
@@ -110,6 +111,9 @@ class LearningResult:
     level_advised, level_optimal : ndarray of shape (H + 1,), int64
         Advised steps per hierarchy level (index 1..H; index 0 unused), and how many of them
         advised an optimal best action. Empty (shape (1,)) without transfer.
+    outcome_counts : ndarray of shape (n_outcomes,), int64, or None
+        With ``record_outcomes``: how often each world outcome was drawn (the agent's own
+        experience, from which :class:`fconcepts.identification.SourceModel` is built).
     """
 
     returns: np.ndarray
@@ -122,6 +126,7 @@ class LearningResult:
     C: np.ndarray
     level_advised: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
     level_optimal: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
+    outcome_counts: np.ndarray | None = None
 
     @property
     def n_cut(self) -> int:
@@ -192,6 +197,11 @@ class QLearner:
         self.episodes_done = 0
         self.steps_done = 0
         self._rng: np.ndarray | None = None
+        # the target's own identification state (issue 7), kept across learn() calls
+        self._rsum = np.zeros(shape)
+        self._rsq = np.zeros(shape)
+        self._belief = np.zeros((0, 0))  # soft counts (n_ids, X) of the localisation filter
+        self._belief_tot = np.zeros(0)
 
     def variance(self) -> np.ndarray:
         """Sample variance of the TD targets of each pair (NaN with fewer than two)."""
@@ -201,7 +211,8 @@ class QLearner:
     def learn(self, n_episodes: int, seed: SeedLike = None,
               transfer: TransferPolicy | None = None,
               optimal: np.ndarray | None = None,
-              reuse: PolicyReuse | None = None) -> LearningResult:
+              reuse: PolicyReuse | None = None,
+              record_outcomes: bool = False) -> LearningResult:
         """Run ``n_episodes`` episodes; return their outcomes and the tables after them.
 
         Wraps :func:`fconcepts._kernels.learning.run_episodes`. ``seed`` seeds the random
@@ -209,6 +220,7 @@ class QLearner:
         ``transfer`` lets a concept hierarchy choose actions (SPEC 7). ``optimal`` (n_states,
         n_actions) bool marks the world's optimal actions, to score the advice (diagnostic).
         ``reuse`` is a known-mapping baseline: pi-reuse of a past policy over world states.
+        ``record_outcomes`` counts the outcomes drawn (``LearningResult.outcome_counts``).
         """
         require(int(n_episodes) == n_episodes and n_episodes >= 1,
                 f"n_episodes must be an integer >= 1, got {n_episodes}")
@@ -241,6 +253,13 @@ class QLearner:
                     f"{w.n_states} states")
             psi0, upsilon = float(reuse.psi), float(reuse.upsilon)
         by_steps = cfg.tau_unit == "step"
+        n_x = t.prior.shape[0]
+        if t.ident_mode == IDENT_LOCALISE and self._belief.shape != (self.n_ids, n_x):
+            self._belief, self._belief_tot = np.zeros((self.n_ids, n_x)), np.zeros(self.n_ids)
+        loc = t.ident_mode == IDENT_LOCALISE
+        belief = self._belief if loc else np.zeros((0, 0))
+        belief_tot = self._belief_tot if loc else np.zeros(0)
+        counts = np.zeros(w.n_outcomes if record_outcomes else 0, np.int64)
         steps = run_episodes(
             w.offsets, w.prob, w.next_state, w.reward, w.terminal, self._start_cdf, self._percept,
             self.Q, self.U, self.C, self._mean, self._m2, self._rng,
@@ -250,7 +269,9 @@ class QLearner:
             n_episodes, int(cfg.max_steps),
             t.H, t.center_q, t.center_u, t.action_values, t.level_offsets, t.top, t.tau,
             t.level_mode, t.query_mode, t.query_q, t.query_u, opt, r_policy, psi0, upsilon,
-            *out, *per_level)
+            t.ident_mode, t.ident_par, t.sig_level, t.sig_mean, t.sig_var, t.sig_logprior,
+            self._rsum, self._rsq, t.mod_off, t.mod_p, t.mod_next, t.mod_r, t.src_q, t.prior,
+            belief, belief_tot, *out, *per_level, counts)
         self.episodes_done += n_episodes
         self.steps_done += int(steps)
         if not np.all(np.isfinite(self.Q)):
@@ -258,7 +279,8 @@ class QLearner:
                 "Q became NaN or infinite: the rewards are too large for these alpha/gamma; "
                 "rescale the rewards or lower gamma")
         return LearningResult(*out, Q=self.Q.copy(), U=self.U.copy(), C=self.C.copy(),
-                              level_advised=per_level[0], level_optimal=per_level[1])
+                              level_advised=per_level[0], level_optimal=per_level[1],
+                              outcome_counts=counts if record_outcomes else None)
 
 
 def learn(world: FiniteWorld, n_episodes: int, *, percept: np.ndarray | None = None,

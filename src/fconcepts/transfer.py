@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, N_PAR, P_HANDOVER
 from fconcepts._kernels.learning import LEVEL_FLAT, LEVEL_PAPER, QUERY_GIVEN, QUERY_OWN
 from fconcepts.errors import require
 from fconcepts.worlds.base import FiniteWorld
@@ -34,6 +35,19 @@ class _KernelTransfer(NamedTuple):
     query_mode: int
     query_q: np.ndarray
     query_u: np.ndarray
+    # identification (issue 7): all indexed by concept rows or the source's own ids
+    ident_mode: int
+    ident_par: np.ndarray
+    sig_level: int
+    sig_mean: np.ndarray
+    sig_var: np.ndarray
+    sig_logprior: np.ndarray
+    mod_off: np.ndarray
+    mod_p: np.ndarray
+    mod_next: np.ndarray
+    mod_r: np.ndarray
+    src_q: np.ndarray
+    prior: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +67,12 @@ class TransferPolicy:
         state instead of the target's own point. It needs the true state mapping.
     init : {"top", "zero"}
         The target's initial Q: the top concept's action_values (the paper) or 0.
+    identification : fconcepts.identification.Identification, optional
+        A mapping-free way of identifying the advising concept or source state from the
+        target's own experience (issue 7); None: the paper's lookup.
+    handover : bool
+        Seed Q(s) from the advised values when the advice of s ends (M reaches H); the
+        paper's "concepts only choose actions" when False.
     """
 
     hierarchy: object
@@ -60,6 +80,8 @@ class TransferPolicy:
     levels: str = "hierarchy"
     query_points: tuple[np.ndarray, np.ndarray] | None = None
     init: str = "top"
+    identification: object | None = None
+    handover: bool = False
 
     def __post_init__(self) -> None:
         arrays = self.hierarchy.to_arrays() if hasattr(self.hierarchy, "to_arrays") \
@@ -122,13 +144,37 @@ class PolicyReuse:
         require(0.0 <= self.upsilon <= 1.0, f"upsilon must lie in [0, 1], got {self.upsilon}")
 
 
+def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
+    """The identification inputs of the kernel (empty when off)."""
+    e1, e2 = np.zeros(0), np.zeros((0, n_actions))
+    ident = None if policy is None else policy.identification
+    if ident is None:
+        par = np.zeros(N_PAR)
+        par[P_HANDOVER] = float(policy is not None and policy.handover)
+        return (IDENT_NONE, par, 1, e2, e2, e1, np.zeros(1, np.int64), e1,
+                np.zeros(0, np.int64), e1, e2, e1)
+    f = np.ascontiguousarray
+    sig = [f(a, dtype=np.float64) if a is not None else e for a, e in
+           ((ident.sig_mean, e2), (ident.sig_var, e2), (ident.sig_logprior, e1))]
+    if ident.mode == IDENT_LOCALISE:
+        mod = ident.model
+        require(mod.n_actions == n_actions, "the source model has another number of actions")
+        loc = (f(mod.off, dtype=np.int64), f(mod.p, dtype=np.float64),
+               f(mod.next, dtype=np.int64), f(mod.r, dtype=np.float64),
+               f(ident.src_q, dtype=np.float64), f(ident.prior, dtype=np.float64))
+    else:
+        loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
+    return (int(ident.mode), ident.params(policy.handover), int(ident.sig_level), *sig, *loc)
+
+
 def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,
                   n_actions: int) -> _KernelTransfer:
     """The kernel's transfer arguments; ``H = 0`` (no transfer) when ``policy`` is None."""
     empty = np.zeros((0, n_actions))
     if policy is None:
         return _KernelTransfer(0, empty, empty, empty, np.zeros(1, np.int64), 0, 0.0,
-                               LEVEL_PAPER, QUERY_OWN, empty, empty)
+                               LEVEL_PAPER, QUERY_OWN, empty, empty,
+                               *_ident_arrays(None, n_actions))
     a = policy.arrays
     require(policy.n_actions == n_actions,
             f"the hierarchy has {policy.n_actions} actions, the world {n_actions}: a concept "
@@ -145,4 +191,5 @@ def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,
         np.ascontiguousarray(a.center_u, dtype=np.float64),
         np.ascontiguousarray(a.action_values, dtype=np.float64),
         np.ascontiguousarray(a.level_offsets, dtype=np.int64),
-        int(a.top), float(policy.tau or 0.0), _LEVEL_MODES[policy.levels], mode, qq, qu)
+        int(a.top), float(policy.tau or 0.0), _LEVEL_MODES[policy.levels], mode, qq, qu,
+        *_ident_arrays(policy, n_actions))

@@ -8,6 +8,19 @@ Welford accumulators) are updated in place, and so is the RNG state, so that a r
 import numba as nb
 import numpy as np
 
+from fconcepts._kernels.identification import (
+    IDENT_LOCALISE,
+    IDENT_SIGNATURE,
+    P_C0,
+    P_EPS,
+    P_HANDOVER,
+    P_KAPPA,
+    P_NOISE,
+    belief_values,
+    filter_start,
+    filter_step,
+    signature_concept,
+)
 from fconcepts._kernels.rng import sample_outcome, sample_start, uniform
 
 # level_mode: which hierarchy level advises a state visited M < H times
@@ -87,6 +100,27 @@ def _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query
 
 
 @nb.njit(cache=True)
+def _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u, center_q, center_u,
+            action_values, level_offsets, top, point_q, point_u, ident_mode, ident_par,
+            sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv):
+    """The values the advice of state ``s`` (visited ``M < H`` times) acts on: a row of
+    ``action_values`` (the paper's lookup, or reward-signature's concept) or, localising, the
+    posterior mean of the source's values under the filter ``filt``, written into ``adv``.
+    ``s_w`` is read only by the diagnostic ``QUERY_GIVEN``."""
+    if ident_mode == IDENT_LOCALISE:
+        belief_values(filt, src_q, adv)
+        return adv
+    if ident_mode == IDENT_SIGNATURE and M > 0:
+        fh = signature_concept(s, C, rsum, rsq, level_offsets[sig_level - 1],
+                               level_offsets[sig_level], sig_mean, sig_var, sig_logprior,
+                               ident_par[P_NOISE])
+        return action_values[fh]
+    fh = _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u,
+                           center_q, center_u, level_offsets, top, point_q, point_u)
+    return action_values[fh]
+
+
+@nb.njit(cache=True)
 def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept,
                  Q, U, C, mean, m2, rng_state,
                  alpha, gamma, K, U0, tau_scale, tau_decay, tau_min, tau_by_steps, counter0,
@@ -94,8 +128,10 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                  H, center_q, center_u, action_values, level_offsets, top, transfer_tau,
                  level_mode, query_mode, query_q, query_u, optimal,
                  reuse_policy, psi0, upsilon,
+                 ident_mode, ident_par, sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq,
+                 mod_off, mod_p, mod_next, mod_r, src_q, prior, belief, belief_tot,
                  out_return, out_length, out_cut, out_advised, out_good,
-                 out_level_advised, out_level_good):
+                 out_level_advised, out_level_good, out_outcome_count):
     """Run ``n_episodes`` of Q-learning with uncertainty, optionally with transfer.
 
     World: ``offsets, prob, next_state, reward, terminal`` (flat outcome lists), ``start_cdf``
@@ -113,6 +149,19 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     Per-episode outputs: return, length, cut at ``max_steps``, steps advised, advised steps
     whose advised best action is optimal; per level (index 1..H, accumulated): advised steps
     and optimal ones. Returns the total number of steps.
+
+    Identification (issue 7; :mod:`fconcepts._kernels.identification`), off with
+    ``ident_mode = IDENT_NONE``: ``IDENT_SIGNATURE`` advises a visited state with the concept
+    of level ``sig_level`` whose reward signature (``sig_mean, sig_var, sig_logprior`` per
+    concept row) best explains the target's own rewards (``rsum, rsq`` per (s, a), updated in
+    place); ``IDENT_LOCALISE`` filters, along each episode, a posterior over the source's own
+    states with the source's empirical model (``mod_off, mod_p, mod_next, mod_r``), ``prior``
+    (X,) and an emission estimate of the target's ids learnt online from soft counts
+    (``belief`` (n_ids, X) and the filtered visits per id ``belief_tot`` (n_ids,), in place), and
+    advises with the posterior mean of ``src_q`` (X, m). ``ident_par``
+    holds the floats indexed by ``P_*``. ``out_outcome_count`` (n_outcomes,), if it has
+    entries, counts every outcome drawn (the source's own experience, to build its model).
+    Per-level counters are indexed by ``H - M`` for the identification modes.
     """
     m = Q.shape[1]
     score = optimal.shape[0] > 0
@@ -120,12 +169,22 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     point_q = np.empty(m)
     point_u = np.empty(m)
     buf = np.empty(m)
+    adv = np.empty(m)
+    count_outcomes = out_outcome_count.shape[0] > 0
+    localise = ident_mode == IDENT_LOCALISE
+    signature = ident_mode == IDENT_SIGNATURE
+    handover = H > 0 and ident_par.shape[0] > P_HANDOVER and ident_par[P_HANDOVER] > 0.0
+    n_x = prior.shape[0]
+    filt = np.empty(n_x)
+    pred = np.empty(n_x)
     counter = counter0
     total_steps = 0
     for ep in range(n_episodes):
         # start state from the start distribution
         s_w = sample_start(start_cdf, rng_state)
         s = percept[s_w]
+        if localise:
+            filter_start(s, prior, belief, belief_tot, ident_par[P_C0], ident_par[P_KAPPA], filt)
         ret = 0.0
         steps = 0
         advised = 0
@@ -144,18 +203,19 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
             if reuse and uniform(rng_state) < psi:
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
             elif M < H:
-                fh = _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q,
-                                       query_u, center_q, center_u, level_offsets, top,
-                                       point_q, point_u)
-                a = _softmax_sample(action_values[fh], transfer_tau if transfer_tau > 0.0
-                                    else tau, rng_state, buf)
+                vals = _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u,
+                               center_q, center_u, action_values, level_offsets, top, point_q,
+                               point_u, ident_mode, ident_par, sig_level, sig_mean, sig_var,
+                               sig_logprior, rsum, rsq, filt, src_q, adv)
+                a = _softmax_sample(vals, transfer_tau if transfer_tau > 0.0 else tau,
+                                    rng_state, buf)
                 advised += 1
                 level = 1 if level_mode == LEVEL_FLAT else H - M
                 out_level_advised[level] += 1
                 if score:
                     best = 0
                     for i in range(1, m):
-                        if action_values[fh, i] > action_values[fh, best]:
+                        if vals[i] > vals[best]:
                             best = i
                     if optimal[s_w, best]:
                         good += 1
@@ -187,6 +247,22 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                 U[s, a] = m2[s, a] / (n - 1) / (K * n + 1.0)
             else:
                 U[s, a] = U0
+            if count_outcomes:
+                out_outcome_count[k] += 1
+            if signature:
+                rsum[s, a] += r
+                rsq[s, a] += r * r
+            if handover and M < H and n == H:  # the advice ends: seed Q(s) from it
+                vals = _advice(s, s_w, Q, U, C, H, H - 1, level_mode, query_mode, query_q,
+                               query_u, center_q, center_u, action_values, level_offsets, top,
+                               point_q, point_u, ident_mode, ident_par, sig_level, sig_mean,
+                               sig_var, sig_logprior, rsum, rsq, filt, src_q, adv)
+                for i in range(m):
+                    Q[s, i] = vals[i]
+            if localise and not terminal[k]:
+                filter_step(filt, a, r, s2, m, mod_off, mod_p, mod_next, mod_r, prior, belief,
+                            belief_tot, ident_par[P_C0], ident_par[P_KAPPA], ident_par[P_EPS],
+                            pred)
             ret += r
             steps += 1
             psi *= upsilon

@@ -1,0 +1,145 @@
+"""Mapping-free identification of a target state's place in the source's knowledge (issue 7).
+
+Everything here sees only what the target perceives on a transition -- its own state id ``s``,
+the action ``a``, the reward ``r``, whether the episode ended ``done`` and its next id ``s2`` --
+and arrays the *source* published from its own experience, indexed by the source's anonymous
+state ids ``x`` or by concept rows. No function takes a world state. Wrapped by
+:mod:`fconcepts.identification` and called from :func:`fconcepts._kernels.learning.run_episodes`.
+
+The source's empirical model is a CSR list per ``(x, a)`` (row ``x * m + a``) of outcomes with
+probability ``mod_p``, next source id ``mod_next`` (-1: the episode ended) and reward ``mod_r``.
+A pair the source never tried has no outcome and is uninformative.
+"""
+
+import numba as nb
+import numpy as np
+
+# ident_mode of run_episodes
+IDENT_NONE = 0  # the paper's lookup (SPEC 7)
+IDENT_SIGNATURE = 1  # reward-signature: match the observed mean rewards per action
+IDENT_LOCALISE = 2  # localisation: a posterior over the source's own states
+
+# indices into the float parameter vector ident_par
+P_EPS = 0  # localisation: prediction floor epsilon (soundness under noise / model error)
+P_C0 = 1  # localisation: pseudo-count c0 of the emission estimate
+P_KAPPA = 2  # localisation: tempering exponent kappa of the emission
+P_NOISE = 3  # reward-signature: observation noise variance added to a concept's spread
+P_HANDOVER = 4  # 1 = seed Q(s) from the identified values when the advice ends
+N_PAR = 5
+
+REWARD_TOL = 1e-9  # rewards are matched exactly (the worlds' rewards are discrete)
+
+
+@nb.njit(cache=True)
+def _emit_and_record(s, pred, prior, counts, tot, c0, kappa, filt):
+    """``filt = normalise(pred * E[:, s]^kappa)``, then ``counts[s] += filt``, ``tot[s] += 1``.
+
+    ``E[x, s] = P(x | s) / P(x)``, the id's evidence for source state ``x``, with the
+    smoothed estimate ``P(x | s) = (counts[s, x] + c0 prior[x]) / (tot[s] + c0)`` from the soft
+    counts of the id's past filtered visits (online EM); up to a constant
+    ``E = 1 + counts[s, x] / (c0 prior[x])``. A fresh id gives no evidence (E = 1).
+    """
+    n_x = filt.shape[0]
+    total = 0.0
+    for x in range(n_x):
+        w = pred[x]
+        if w > 0.0 and counts[s, x] > 0.0:
+            e = 1.0 + counts[s, x] / (c0 * prior[x])
+            w *= e if kappa == 1.0 else e ** kappa
+        filt[x] = w
+        total += w
+    if total <= 0.0 or not np.isfinite(total):
+        total = 0.0
+        for x in range(n_x):
+            filt[x] = prior[x]
+            total += prior[x]
+    for x in range(n_x):
+        filt[x] /= total
+        counts[s, x] += filt[x]
+    tot[s] += 1.0
+
+
+@nb.njit(cache=True)
+def filter_start(s, prior, counts, tot, c0, kappa, filt):
+    """The filter at an episode's first state ``s``: ``prior * E[:, s]^kappa``, normalised."""
+    _emit_and_record(s, prior, prior, counts, tot, c0, kappa, filt)
+
+
+@nb.njit(cache=True)
+def filter_step(filt, a, r, s2, m, mod_off, mod_p, mod_next, mod_r, prior, counts, tot, c0,
+                kappa, eps, pred):
+    """One step of the localisation filter, in place: the target took ``a`` from the state
+    whose filter is ``filt``, saw reward ``r`` and its (non-final) next id ``s2``.
+
+    ``pred(x') = sum_x filt[x] sum_o p_o [r_o = r] [x'_o = x']`` (the source's model),
+    normalised and mixed with the prior, ``(1 - eps) pred + eps prior`` (sound under noise and
+    model error; the prior alone if no source state predicts ``r``); then the emission of
+    ``s2`` (:func:`_emit_and_record`).
+    """
+    n_x = filt.shape[0]
+    for x in range(n_x):
+        pred[x] = 0.0
+    total = 0.0
+    for x in range(n_x):
+        bx = filt[x]
+        if bx <= 0.0:
+            continue
+        j = x * m + a
+        for o in range(mod_off[j], mod_off[j + 1]):
+            nx = mod_next[o]
+            if nx >= 0 and abs(mod_r[o] - r) <= REWARD_TOL:
+                w = bx * mod_p[o]
+                pred[nx] += w
+                total += w
+    if total > 0.0:
+        for x in range(n_x):
+            pred[x] = (1.0 - eps) * pred[x] / total + eps * prior[x]
+    else:
+        for x in range(n_x):
+            pred[x] = prior[x]
+    _emit_and_record(s2, pred, prior, counts, tot, c0, kappa, filt)
+
+
+@nb.njit(cache=True)
+def belief_values(b, src_q, out):
+    """``out[a] = sum_x b[x] src_q[x, a]``: the posterior mean of the source's values."""
+    m = out.shape[0]
+    for i in range(m):
+        out[i] = 0.0
+    for x in range(b.shape[0]):
+        bx = b[x]
+        if bx <= 0.0:
+            continue
+        for i in range(m):
+            out[i] += bx * src_q[x, i]
+
+
+@nb.njit(cache=True)
+def signature_concept(s, C, rsum, rsq, lo, hi, sig_mean, sig_var, sig_logprior, noise_var):
+    """The concept among rows ``lo:hi`` whose reward signature best explains the rewards the
+    target saw in ``s`` (MAP under a Gaussian model; ties to the lowest row).
+
+    For each tried action a (n = C[s, a] rewards, mean rbar, mean square rsq / n) the
+    log-likelihood of concept c is ``-n/2 (log v + ((rbar - mu)^2 + s2) / v)`` with
+    ``v = sig_var[c, a] + noise_var`` and ``s2`` the target's own spread; plus the log prior.
+    """
+    m = C.shape[1]
+    best = lo
+    best_ll = -np.inf
+    for c in range(lo, hi):
+        ll = sig_logprior[c]
+        for i in range(m):
+            n = C[s, i]
+            if n == 0:
+                continue
+            rbar = rsum[s, i] / n
+            s2 = rsq[s, i] / n - rbar * rbar
+            if s2 < 0.0:
+                s2 = 0.0
+            v = sig_var[c, i] + noise_var
+            d = rbar - sig_mean[c, i]
+            ll -= 0.5 * n * (np.log(v) + (d * d + s2) / v)
+        if ll > best_ll:
+            best_ll = ll
+            best = c
+    return best

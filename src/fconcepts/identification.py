@@ -1,0 +1,208 @@
+"""Mapping-free identification (issue 7): what the source publishes beside its concepts, and
+how the target uses it to find "its" concept or source state from its own experience.
+
+The source publishes only things computed from its *own* experience, indexed by its own
+anonymous state ids ``x`` (never a world state):
+
+- :class:`SourceModel`: its empirical model, for each ``(x, a)`` the outcomes it saw, as
+  frequencies of ``(x', r)`` (``x' = -1``: the episode ended). It is built from the outcome
+  counts of the source's learning (:meth:`fconcepts.learning.QLearner.learn` with
+  ``record_outcomes``); decoding an outcome index into ``(x', r)`` is reading the source's own
+  log of what it saw.
+- :func:`concept_norms`: the mean norm ``L`` of the source's Q over the states a concept covers,
+  to put a concept's unit-length ``action_values`` back in the source's units.
+- :func:`reward_signatures`: per concept, the mean and spread of the immediate reward per action
+  over the states it covers.
+
+:class:`Identification` holds the kernel's identification inputs
+(:mod:`fconcepts._kernels.identification`); a :class:`fconcepts.transfer.TransferPolicy`
+carries it. See ``docs/identification.md`` for the methods and their results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fconcepts._kernels.identification import (
+    IDENT_LOCALISE,
+    IDENT_NONE,
+    IDENT_SIGNATURE,
+    N_PAR,
+    P_C0,
+    P_EPS,
+    P_HANDOVER,
+    P_KAPPA,
+    P_NOISE,
+)
+from fconcepts.errors import require
+
+
+@dataclass(frozen=True, eq=False)
+class SourceModel:
+    """The source's empirical model over its own states: outcomes of ``(x, a)`` are entries
+    ``off[x * m + a]:off[x * m + a + 1]`` of ``p`` (frequency), ``next`` (source id, -1 when
+    the episode ended) and ``r`` (reward); ``visits`` (X, m) counts the tries of each pair."""
+
+    n_states: int
+    n_actions: int
+    off: np.ndarray
+    p: np.ndarray
+    next: np.ndarray
+    r: np.ndarray
+    visits: np.ndarray
+
+    @classmethod
+    def from_log(cls, x: np.ndarray, a: np.ndarray, x2: np.ndarray, r: np.ndarray,
+                 count: np.ndarray, n_states: int, n_actions: int) -> SourceModel:
+        """From the source's distinct observed transitions ``(x, a, x2, r)`` and their counts
+        (``x2 = -1`` for an ending one)."""
+        x, a, x2 = (np.asarray(v, np.int64) for v in (x, a, x2))
+        r, count = np.asarray(r, np.float64), np.asarray(count, np.float64)
+        keep = count > 0
+        x, a, x2, r, count = x[keep], a[keep], x2[keep], r[keep], count[keep]
+        row = x * n_actions + a
+        order = np.lexsort((r, x2, row))
+        row, x2, r, count = row[order], x2[order], r[order], count[order]
+        # merge identical (row, x2, r)
+        if row.size:
+            new = np.ones(row.size, bool)
+            new[1:] = (row[1:] != row[:-1]) | (x2[1:] != x2[:-1]) | (r[1:] != r[:-1])
+            idx = np.cumsum(new) - 1
+            count = np.bincount(idx, weights=count)
+            row, x2, r = row[new], x2[new], r[new]
+        n_rows = n_states * n_actions
+        tot = np.bincount(row, weights=count, minlength=n_rows)
+        off = np.zeros(n_rows + 1, np.int64)
+        off[1:] = np.cumsum(np.bincount(row, minlength=n_rows))
+        p = count / np.where(tot[row] > 0, tot[row], 1.0)
+        return cls(int(n_states), int(n_actions), off, p, x2, r,
+                   tot.reshape(n_states, n_actions))
+
+    @classmethod
+    def from_outcome_counts(cls, world, percept: np.ndarray, counts: np.ndarray) -> SourceModel:
+        """From the per-outcome counts of the source's learning: outcome ``k`` of world pair
+        ``(s, a)`` was seen by the source as ``(percept[s], a) -> (percept[s'_k], r_k)``."""
+        counts = np.asarray(counts, np.float64)
+        require(counts.shape == (world.n_outcomes,),
+                f"counts must have one entry per outcome ({world.n_outcomes})")
+        m = world.n_actions
+        pair = np.repeat(np.arange(world.n_states * m), np.diff(world.offsets))
+        percept = np.asarray(percept, np.int64)
+        x2 = np.where(world.terminal, -1, percept[world.next_state])
+        return cls.from_log(percept[pair // m], pair % m, x2, world.reward, counts,
+                            int(percept.max()) + 1, m)
+
+    def mean_reward(self) -> tuple[np.ndarray, np.ndarray]:
+        """The source's mean immediate reward and its variance per ``(x, a)`` (NaN untried)."""
+        n = self.n_states * self.n_actions
+        row = np.repeat(np.arange(n), np.diff(self.off))
+        mu = np.bincount(row, weights=self.p * self.r, minlength=n)
+        sq = np.bincount(row, weights=self.p * self.r ** 2, minlength=n)
+        tried = np.diff(self.off) > 0
+        mu = np.where(tried, mu, np.nan)
+        var = np.where(tried, np.maximum(sq - mu ** 2, 0.0), np.nan)
+        return mu.reshape(self.n_states, -1), var.reshape(self.n_states, -1)
+
+
+def concept_states(hierarchy) -> list[np.ndarray]:
+    """The source states covered by every concept row of ``hierarchy.to_arrays()``."""
+    return [c.states for lev in hierarchy.levels for c in lev.concepts]
+
+
+def concept_norms(hierarchy, source_Q: np.ndarray) -> np.ndarray:
+    """Per concept row: the mean ``L = ||Q_x||`` of the states it covers (1 if it covers none)."""
+    L = np.linalg.norm(np.asarray(source_Q, np.float64), axis=1)
+    return np.array([L[st].mean() if st.size else 1.0 for st in concept_states(hierarchy)])
+
+
+def scaled_arrays(arrays, norms: np.ndarray):
+    """``arrays`` with every concept's ``action_values`` times its ``norms`` entry."""
+    return arrays._replace(action_values=np.ascontiguousarray(
+        arrays.action_values * np.asarray(norms)[:, None]))
+
+
+def reward_signatures(hierarchy, model: SourceModel) -> tuple[np.ndarray, ...]:
+    """Per concept row: mean reward per action over its states (each state weighs one), the
+    spread (mean within-state variance plus between-state variance), and log prior (log of
+    states covered). An action none of its states tried gets the mean over all states and a
+    spread of 1e4 (uninformative)."""
+    mu_x, var_x = model.mean_reward()
+    g_mu = np.nanmean(mu_x, axis=0)
+    states = concept_states(hierarchy)
+    m = model.n_actions
+    mean = np.zeros((len(states), m))
+    var = np.full((len(states), m), 1e4)
+    mean[:] = g_mu
+    for c, st in enumerate(states):
+        if not st.size:
+            continue
+        mu, v = mu_x[st], var_x[st]
+        ok = ~np.isnan(mu)
+        for i in range(m):
+            if ok[:, i].any():
+                mean[c, i] = mu[ok[:, i], i].mean()
+                var[c, i] = (v[ok[:, i], i] + (mu[ok[:, i], i] - mean[c, i]) ** 2).mean()
+    logprior = np.log(np.maximum([st.size for st in states], 1).astype(float))
+    return mean, var, logprior
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """The kernel's identification inputs (see :mod:`fconcepts._kernels.identification`).
+
+    Built by :func:`signature_identification` or :func:`localisation`; every array is indexed
+    by concept rows or by the source's own ids, never by a world state.
+    """
+
+    mode: int = IDENT_NONE
+    eps: float = 0.0
+    c0: float = 1.0
+    kappa: float = 1.0
+    noise_var: float = 1.0
+    sig_level: int = 1
+    sig_mean: np.ndarray | None = None
+    sig_var: np.ndarray | None = None
+    sig_logprior: np.ndarray | None = None
+    model: SourceModel | None = None
+    src_q: np.ndarray | None = None
+    prior: np.ndarray | None = None
+
+    def params(self, handover: bool) -> np.ndarray:
+        """The float parameter vector ``ident_par`` of the kernel."""
+        par = np.zeros(N_PAR)
+        par[P_EPS], par[P_C0], par[P_KAPPA] = self.eps, self.c0, self.kappa
+        par[P_NOISE] = self.noise_var
+        par[P_HANDOVER] = float(handover)
+        return par
+
+    @property
+    def n_source_states(self) -> int:
+        return 0 if self.prior is None else int(self.prior.size)
+
+
+def signature_identification(hierarchy, model: SourceModel, level: int = 1,
+                             noise_var: float = 1.0) -> Identification:
+    """reward-signature: concepts of ``level`` matched by their reward signatures."""
+    require(1 <= level <= hierarchy.n_levels, f"level must lie in 1..{hierarchy.n_levels}")
+    require(noise_var > 0, "noise_var must be positive")
+    mean, var, logprior = reward_signatures(hierarchy, model)
+    return Identification(IDENT_SIGNATURE, noise_var=float(noise_var), sig_level=int(level),
+                          sig_mean=mean, sig_var=var, sig_logprior=logprior)
+
+
+def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
+                 c0: float = 1000.0, kappa: float = 1.0) -> Identification:
+    """localisation: along each episode, filter a posterior over the source's own states with
+    its empirical model, the target's ids being emissions whose probabilities are learnt
+    online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
+    (source units). ``eps`` mixes the prior into every prediction; ``kappa`` tempers the
+    emission. The prior is uniform over the states the source tried."""
+    require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
+    Q = np.ascontiguousarray(source_Q, dtype=np.float64)
+    require(Q.shape == (model.n_states, model.n_actions), "source_Q must match the model")
+    tried = model.visits.sum(axis=1) > 0
+    prior = tried / max(int(tried.sum()), 1)
+    return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
+                          model=model, src_q=Q, prior=prior.astype(float))

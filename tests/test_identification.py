@@ -1,0 +1,154 @@
+"""Mapping-free identification (issue 7): the source's published model, the localisation
+filter and the reward signature against hand-computed values, determinism of the new
+conditions, and that none of them can read the world state or the true mapping."""
+
+import numpy as np
+import pytest
+
+from fconcepts._kernels.identification import filter_start, filter_step, signature_concept
+from fconcepts.conditions import CONDITIONS, CaseContext
+from fconcepts.experiments import ProtocolConfig, case_context, make_case, seeds, train_source
+from fconcepts.identification import SourceModel, concept_norms, localisation
+from fconcepts.learning import QLearner
+from fconcepts.transfer import kernel_arrays
+
+NEW = ("scaled-advice", "scaled-handover", "reward-signature", "localisation",
+       "localisation-handover")
+
+
+@pytest.fixture(scope="module")
+def grid():
+    cfg = ProtocolConfig(case="gridworld", runs=2, episodes=15, source_episodes=300)
+    world, perceptions = make_case(cfg)
+    source = train_source(cfg, world, perceptions)
+    return cfg, case_context(cfg, world, perceptions, source), seeds(cfg)[1]
+
+
+def two_state_model():
+    """Source states x0, x1 and one action: x0 -> x0 with r = -1, x1 -> x1 with r = +1."""
+    return SourceModel.from_log([0, 1], [0, 0], [0, 1], [-1.0, 1.0], [3, 2], 2, 1)
+
+
+def test_source_model_merges_and_normalises_the_log():
+    model = SourceModel.from_log([0, 0, 0, 1], [1, 1, 1, 0], [1, 1, -1, 0],
+                                 [-1.0, -1.0, 5.0, 2.0], [1, 2, 1, 4], 2, 2)
+    np.testing.assert_array_equal(model.off, [0, 0, 2, 3, 3])  # (0,0) untried, (0,1) 2 kinds
+    np.testing.assert_allclose(model.p, [0.25, 0.75, 1.0])  # -1 end... sorted by (x', r)
+    np.testing.assert_array_equal(model.next, [-1, 1, 0])
+    np.testing.assert_array_equal(model.visits, [[0, 4], [4, 0]])
+    mu, var = model.mean_reward()
+    assert np.isnan(mu[0, 0]) and mu[0, 1] == pytest.approx(0.25 * 5 - 0.75)
+    assert var[1, 0] == 0.0
+
+
+def test_source_model_from_learning_counts_every_step(grid):
+    cfg, ctx, _ = grid
+    agent = QLearner(ctx.world, ctx.source_percept, cfg.learner)
+    res = agent.learn(20, seed=1, record_outcomes=True)
+    assert res.outcome_counts.sum() == res.lengths.sum()
+    model = SourceModel.from_outcome_counts(ctx.world, ctx.source_percept, res.outcome_counts)
+    assert model.visits.sum() == res.lengths.sum()
+    np.testing.assert_array_equal(model.visits, res.C)  # the source's own visit counts
+    rows = np.diff(model.off) > 0
+    np.testing.assert_allclose(np.add.reduceat(model.p, model.off[:-1][rows]), 1.0)
+
+
+def test_filter_update_matches_the_hand_computed_posterior():
+    model = two_state_model()
+    prior = np.array([0.5, 0.5])
+    counts = np.zeros((2, 2))
+    counts[0] = [0.0, 2.0]  # target id 0 was filtered twice as x1 before
+    tot = np.zeros(2)
+    filt, pred = np.empty(2), np.empty(2)
+    filter_start(1, prior, counts, tot, 1.0, 1.0, filt)  # fresh id 1: no evidence
+    np.testing.assert_allclose(filt, prior)
+    np.testing.assert_allclose(counts[1], prior)
+    # step: a = 0, r = -1 (only x0 explains it), next id 0
+    filter_step(filt, 0, -1.0, 0, 1, model.off, model.p, model.next, model.r, prior, counts,
+                tot, 1.0, 1.0, 0.1, pred)
+    # prediction (1 - eps) [1, 0] + eps prior = [0.95, 0.05]; emission of id 0:
+    # E = 1 + counts / (c0 prior) = [1, 5]; posterior [0.95, 0.25] / 1.2
+    np.testing.assert_allclose(filt, [0.95 / 1.2, 0.25 / 1.2], rtol=1e-12)
+    np.testing.assert_allclose(counts[0], [0.95 / 1.2, 2.0 + 0.25 / 1.2], rtol=1e-12)
+    np.testing.assert_array_equal(tot, [1.0, 1.0])
+
+
+def test_filter_falls_back_to_the_prior_when_no_source_state_explains_the_reward():
+    model = two_state_model()
+    prior = np.array([0.5, 0.5])
+    counts, tot = np.zeros((1, 2)), np.zeros(1)
+    filt = np.array([1.0, 0.0])
+    filter_step(filt, 0, 7.0, 0, 1, model.off, model.p, model.next, model.r, prior, counts,
+                tot, 1.0, 1.0, 0.1, np.empty(2))
+    np.testing.assert_allclose(filt, prior)
+
+
+def test_signature_picks_the_concept_whose_rewards_match():
+    C = np.array([[2, 0]])
+    rsum, rsq = np.array([[-20.0, 0.0]]), np.array([[200.0, 0.0]])  # two rewards of -10
+    mean = np.array([[-1.0, -1.0], [-10.0, -1.0], [-10.0, 50.0]])
+    var = np.zeros((3, 2))
+    logprior = np.log([1.0, 1.0, 3.0])
+    assert signature_concept(0, C, rsum, rsq, 0, 2, mean, var, logprior, 1.0) == 1
+    # concepts 1 and 2 agree on the tried action: the prior (states covered) decides
+    assert signature_concept(0, C, rsum, rsq, 0, 3, mean, var, logprior, 1.0) == 2
+
+
+def test_concept_norms_are_mean_source_norms(grid):
+    _, ctx, _ = grid
+    L = concept_norms(ctx.hierarchy, ctx.source_Q)
+    c = ctx.hierarchy.levels[0].concepts[0]
+    assert L[0] == pytest.approx(np.linalg.norm(ctx.source_Q[c.states], axis=1).mean())
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_new_conditions_are_deterministic_under_their_seed(grid, name):
+    cfg, ctx, run_seeds = grid
+    out = []
+    for _ in range(2):
+        setup = CONDITIONS[name].setup(ctx, run_seeds[0])
+        agent = QLearner(ctx.world, ctx.target_percept, cfg.learner, q_init=setup.q_init)
+        res = agent.learn(cfg.episodes, seed=run_seeds[0], transfer=setup.transfer)
+        out.append(res)
+        assert res.advised.sum() > 0
+    np.testing.assert_array_equal(out[0].returns, out[1].returns)
+    np.testing.assert_array_equal(out[0].Q, out[1].Q)
+
+
+class _SourceOnly:
+    """The case context without anything indexed by world states or giving the mapping."""
+
+    policy = CaseContext.policy
+
+    def __init__(self, ctx):
+        for name in ("hierarchy", "source_Q", "source_U", "source_model", "transfer_tau"):
+            setattr(self, name, getattr(ctx, name))
+
+    def __getattr__(self, name):
+        raise AssertionError(f"a mapping-free condition read ctx.{name}")
+
+
+def test_mapping_free_conditions_only_read_the_sources_own_knowledge(grid):
+    cfg, ctx, run_seeds = grid
+    for cond in CONDITIONS.values():
+        if cond.uses_mapping:
+            continue
+        setup = cond.setup(_SourceOnly(ctx), run_seeds[0])  # raises if it reads the world
+        assert setup.reuse is None
+        t = kernel_arrays(setup.transfer, ctx.world, ctx.world.n_actions)
+        assert t.query_q.size == 0 and t.query_u.size == 0, cond.name
+        if t.ident_mode:
+            n_x = ctx.source_model.n_states  # the source's own ids, its model's rows
+            assert t.prior.size in (0, n_x) and t.src_q.shape[0] in (0, n_x)
+            assert t.mod_off.size in (1, n_x * ctx.world.n_actions + 1)
+    assert all(not CONDITIONS[n].uses_mapping for n in NEW)
+
+
+def test_localisation_needs_the_model_and_checks_parameters(grid):
+    _, ctx, _ = grid
+    with pytest.raises(Exception, match="eps"):
+        localisation(ctx.source_model, ctx.source_Q, eps=0.0)
+    bare = CaseContext(ctx.world, ctx.hierarchy, ctx.source_Q, ctx.source_U,
+                       ctx.source_percept, ctx.target_percept)
+    with pytest.raises(Exception, match="empirical model"):
+        CONDITIONS["localisation"].setup(bare, None)
