@@ -95,6 +95,9 @@ def add_protocol_arguments(p: argparse.ArgumentParser, conditions: tuple[str, ..
                    help=f"comma-separated conditions (default {','.join(conditions)})")
     p.add_argument("--source-episodes", type=_positive_int("--source-episodes"), default=None,
                    help="episodes the source learns (default: the case's)")
+    p.add_argument("--source-seed", type=int, default=None,
+                   help="a separate seed for the source (default: spawned from --seed), so "
+                        "that several sources meet the same paired target runs")
     p.add_argument("--concepts", metavar="H.json", default=None,
                    help="use this concept file instead of clustering the source")
     p.add_argument("--thresholds", type=_thresholds, default=None,
@@ -139,7 +142,8 @@ def configs_from_args(args: argparse.Namespace) -> list[ProtocolConfig]:
                   action_values=args.action_values,
                   concept_uncertainty=args.concept_uncertainty,
                   transfer_tau=args.transfer_tau, learner=learner_from_args(args),
-                  conditions=args.conditions, noise=args.noise, concepts=args.concepts)
+                  conditions=args.conditions, noise=args.noise, concepts=args.concepts,
+                  source_seed=args.source_seed)
         if case == "gridworld":
             kw["map"] = args.map
         else:
