@@ -3,6 +3,11 @@
 Each command group lives in its own module (``cli_concepts``, ``cli_worlds``, ...), which offers
 ``register(subparsers)``; the parser sets ``func`` for the chosen command. Bad input raises
 :class:`fconcepts.errors.InputError`, which is printed as one line and exits with code 2.
+
+Exit codes: 0 success; 2 bad input (an ``InputError``, an argparse error, a file that cannot
+be read or written, or a learner whose Q became NaN or infinite), always one line
+``fconcepts: error: ...`` and no traceback (``-v`` logs the traceback too); 130 interrupted
+by Ctrl-C and 143 by SIGTERM, the finished runs being kept for resuming.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from collections.abc import Sequence
 
 from fconcepts._version import __version__
 from fconcepts.errors import InputError
+from fconcepts.runner import Terminated
 
 # Command modules, registered in this order. A module that is absent is skipped, so that the
 # command groups can land one by one.
@@ -58,8 +64,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"fconcepts: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc))
+    except FloatingPointError as exc:  # the learner's check: Q became NaN or infinite
+        return _fail(str(exc), args.verbose)
+    except OSError as exc:  # a file or folder that cannot be read or written
+        return _fail(_os_message(exc), args.verbose)
     except KeyboardInterrupt:
-        print("fconcepts: interrupted", file=sys.stderr)
+        print(f"fconcepts: interrupted{_RESUME}", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"fconcepts: terminated (SIGTERM){_RESUME}", file=sys.stderr)
+        return 143
+
+
+_RESUME = "; finished runs are saved, the same command resumes"
+
+
+def _fail(message: str, traceback: bool = False) -> int:
+    """Print ``fconcepts: error: message`` (one line) and return exit code 2."""
+    if traceback:
+        logging.getLogger("fconcepts").exception("details")
+    print(f"fconcepts: error: {' '.join(message.split())}", file=sys.stderr)
+    return 2
+
+
+def _os_message(exc: OSError) -> str:
+    where = f"{exc.filename}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc}; check the path and its permissions"

@@ -82,10 +82,16 @@ def _read_npz(path: str, required: tuple[str, ...], optional: tuple[str, ...] = 
                              "with numpy.savez")
         with z:
             arrays = {k: z[k] for k in z.files}
+    except InputError:
+        raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        if isinstance(exc, InputError):
-            raise
-        raise InputError(f"{p}: not a readable .npz archive ({exc})") from None
+        raise InputError(f"{p}: not a readable .npz archive, truncated or corrupt? "
+                         f"({exc})") from None
+    except Exception as exc:
+        # A damaged archive fails in many more ways (an "encrypted" or unknown compression
+        # flag, a shape too large for memory, ...): each is a corrupt file, never a traceback.
+        raise InputError(f"{p}: not a readable .npz archive, truncated or corrupt? "
+                         f"({type(exc).__name__}: {exc})") from None
     missing = [k for k in required if k not in arrays]
     want = ", ".join(required) + "".join(f", optional {k}" for k in optional)
     require(not missing, f"{p}: missing array {', '.join(map(repr, missing))} (found: "
@@ -97,8 +103,10 @@ def _read_json_points(path: Path) -> dict[str, object]:
     require(path.is_file(), f"{path}: no such file")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise InputError(f"{path}: not valid JSON, truncated or corrupt? ({exc})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     require(isinstance(doc, dict) and "q" in doc and "u" in doc,
             f"{path}: expected a JSON object with keys q, u and optionally weights")
     return {k: doc[k] for k in ("q", "u", "weights") if k in doc}

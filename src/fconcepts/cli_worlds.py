@@ -72,8 +72,13 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 def _cmd_show(args: argparse.Namespace) -> int:
     if args.png is not None:
-        require(Path(args.png).parent.exists(),
-                f"--png: output folder {str(Path(args.png).parent)!r} does not exist")
+        png = Path(args.png)
+        require(png.parent.exists(),
+                f"--png: output folder {str(png.parent)!r} does not exist")
+        require(png.parent.is_dir(),
+                f"--png: {str(png.parent)!r} is a file, not a folder; choose another path")
+        require(not png.is_dir(), f"--png: {str(png)!r} is a folder; give a file name such as "
+                                  f"{str(png / 'world.png')!r}")
     opts = _case_options(args)
     world, perceptions = make_case(args.world, **opts)
     case = gw.gridworld_case if args.world == "gridworld" else tx.taxi_case

@@ -48,6 +48,20 @@ __all__ = ["FORMAT", "VERSION", "from_dict", "load", "load_hierarchy", "save", "
            "to_dict"]
 
 
+def _finite(x: int | float) -> bool:
+    """Whether a JSON number is finite as a float (an integer beyond 1.8e308 is not)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def _short(x: Any, limit: int = 60) -> str:
+    """``repr(x)`` cut to ``limit`` characters, for error messages about huge values."""
+    text = repr(x)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def _number(x: float) -> int | float:
     """A weight as JSON: an integer when it is one (the usual count of states)."""
     return int(x) if float(x).is_integer() and abs(x) < 2**53 else float(x)
@@ -111,20 +125,33 @@ def save(hierarchy: Hierarchy, path: str | os.PathLike, *,
     """
     out = Path(path)
     if not out.parent.is_dir():
-        raise InputError(f"{out}: folder {out.parent} does not exist; create it first")
+        what = "is a file, not a folder" if out.parent.exists() else "does not exist"
+        raise InputError(f"{out}: folder {out.parent} {what}; choose an existing folder or "
+                         "create it first")
+    if out.is_dir():
+        raise InputError(f"{out}: is a folder; give a file name such as {out / 'H.json'}")
     try:
         text = _dumps(to_dict(hierarchy, metadata))
     except (TypeError, ValueError) as exc:
         raise InputError(f"{out}: hierarchy cannot be written as JSON: {exc}") from exc
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    tmp = None
     try:
+        # the pid in the name lets a later run tell a dead process's leftover from a live write
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.{os.getpid()}-",
+                                   suffix=".tmp")
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, out)
+    except OSError as exc:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        raise InputError(f"{out}: cannot write the concept file ({exc.strerror or exc}); "
+                         "choose a writable folder (--out)") from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         raise
     return out
 
@@ -147,20 +174,22 @@ class _Checker:
 
     def integer(self, x: Any, where: str, *, low: int = 0) -> int:
         if type(x) is not int or x < low:
-            self.fail(where, f"must be an integer >= {low}, got {x!r}")
+            self.fail(where, f"must be an integer >= {low}, got {_short(x)}")
         return x
 
     def positive(self, x: Any, where: str) -> float:
-        if type(x) not in (int, float) or not math.isfinite(x) or x <= 0:
-            self.fail(where, f"must be a positive finite number, got {x!r}")
+        if type(x) not in (int, float) or not _finite(x) or x <= 0:
+            self.fail(where, f"must be a positive finite number, got {_short(x)}")
         return float(x)
 
     def vector(self, x: Any, m: int, where: str, *, nonneg: bool = False) -> np.ndarray:
         if not isinstance(x, list) or len(x) != m:
             got = f"{len(x)} entries" if isinstance(x, list) else type(x).__name__
-            self.fail(where, f"must be a list of n_actions = {m} numbers, got {got}")
+            self.fail(where, f"must be a list of n_actions = {_short(m)} numbers, got {got}")
         if not all(type(v) in (int, float) for v in x):
             self.fail(where, "must hold numbers only")
+        if not all(_finite(v) for v in x):  # also integers beyond the float range
+            self.fail(where, "must be finite (no NaN or infinity)")
         arr = np.array(x, dtype=np.float64)
         if not np.all(np.isfinite(arr)):
             self.fail(where, "must be finite (no NaN or infinity)")
@@ -171,8 +200,8 @@ class _Checker:
     def ids(self, x: Any, where: str) -> np.ndarray:
         if not isinstance(x, list) or not x:
             self.fail(where, "must be a non-empty list of integers")
-        if not all(type(v) is int and v >= 0 for v in x):
-            self.fail(where, "must hold non-negative integers only")
+        if not all(type(v) is int and 0 <= v < 2**63 for v in x):
+            self.fail(where, "must hold non-negative integers (below 2**63) only")
         arr = np.array(x, dtype=np.int64)
         if np.any(np.diff(arr) <= 0):
             self.fail(where, "must be strictly increasing (sorted, no duplicates)")
@@ -188,7 +217,7 @@ def _concepts(ck: _Checker, raw: Any, m: int, where: str) -> list[Concept]:
         for key in _CONCEPT_KEYS:
             ck.get(c, key, w)
         if ck.integer(c["id"], f"{w}.id") != j:
-            ck.fail(f"{w}.id", f"must equal its position {j}, got {c['id']}")
+            ck.fail(f"{w}.id", f"must equal its position {j}, got {_short(c['id'])}")
         out.append(Concept(
             id=j, center_q=ck.vector(c["center_q"], m, f"{w}.center_q"),
             center_u=ck.vector(c["center_u"], m, f"{w}.center_u", nonneg=True),
@@ -230,6 +259,9 @@ def _check_links(ck: _Checker, concepts: list[Concept], below: list[Concept] | N
         if not np.array_equal(states, c.states):
             ck.fail(f"{w}.states", "must be the union of its children's states")
         total = sum(below[i].weight for i in c.children)
+        if not math.isfinite(total):
+            ck.fail(f"{w}.weight", "the sum of its children's weights overflows; rescale the "
+                                   "point weights")
         if abs(c.weight - total) > _WEIGHT_RTOL * total:
             ck.fail(f"{w}.weight", f"must be the sum of its children's weights, {total!r}; got "
                                    f"{c.weight!r}")
@@ -332,6 +364,8 @@ def load(path: str | os.PathLike) -> Hierarchy:
                          f"{exc.lineno} column {exc.colno}") from None
     except ValueError as exc:
         raise InputError(f"{p}: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{p}: JSON nested too deeply; not a concept file (corrupt?)") from None
     return from_dict(doc, str(p))
 
 

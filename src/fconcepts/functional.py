@@ -23,6 +23,8 @@ from fconcepts.errors import InputError, require
 
 # Magnitudes beyond this would overflow the squared distances or the eq. 11 weights w / delta.
 MAX_MAGNITUDE = 1e100
+# Below this magnitude the squares of eq. 6's norm lose precision (subnormal numbers).
+_TINY_ROW = 1e-150
 
 __all__ = [
     "MAX_MAGNITUDE",
@@ -80,11 +82,23 @@ class FunctionalPoints:
         return int(self.dropped.shape[0])
 
 
-def _as_matrix(a: object, name: str) -> np.ndarray:
+def _as_float_array(a: object, name: str) -> np.ndarray:
+    """``a`` as a float64 array, or :class:`InputError` (never another exception).
+
+    Complex input is refused rather than cast (the cast would drop the imaginary part), and so
+    are integers beyond the float range.
+    """
     try:
-        arr = np.array(a, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a numeric array, could not convert it: {exc}") from exc
+        raw = np.asarray(a)
+        if raw.dtype.kind == "c":
+            raise TypeError(f"complex values ({raw.dtype}) are not action values")
+        return np.array(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputError(f"{name} must be a numeric array, could not convert it: {exc}") from None
+
+
+def _as_matrix(a: object, name: str) -> np.ndarray:
+    arr = _as_float_array(a, name)
     require(arr.ndim == 2, f"{name} must be 2-d of shape (n_points, n_actions), got {arr.ndim}-d "
                            f"shape {arr.shape}")
     require(arr.shape[0] >= 1 and arr.shape[1] >= 1,
@@ -146,7 +160,7 @@ def points_from_arrays(q: object, u: object, weights: object = None) -> Function
         w = np.ones(n)
         unit = True
     else:
-        w = np.array(weights, dtype=np.float64)
+        w = _as_float_array(weights, "weights")
         require(w.shape == (n,), f"weights must have shape ({n},) = (n_points,), got {w.shape}")
         require(bool(np.all(np.isfinite(w))), "weights must be finite")
         require(bool(np.all(w >= 1.0 / MAX_MAGNITUDE)) and bool(np.all(w <= MAX_MAGNITUDE)),
@@ -188,25 +202,57 @@ def points_from_qtable(Q: object, U: object, C: object) -> FunctionalPoints:
     _check_values(Qa, "Q", nonneg=False)
     _check_values(Ua, "U", nonneg=True)
     _check_values(Ca, "C", nonneg=True)
-    L = np.sqrt(np.sum(Qa * Qa, axis=1))
+    L = _row_norms(Qa)
     keep = np.any(Ca > 0, axis=1) & (L > 0)
     rows = np.flatnonzero(keep).astype(np.int64)
     require(rows.size > 0, "no functional point: every state has no visited action (C == 0) or "
                            "all-zero Q (L == 0); learn longer before clustering")
     Lk = L[rows, None]
     q = Qa[rows] / Lk
-    u = Ua[rows] / Lk
+    with np.errstate(over="ignore"):  # U / L beyond the float range is refused just below
+        u = Ua[rows] / Lk
     _check_values(u, "U / L", nonneg=True)
     return FunctionalPoints(q=q, u=u, weights=np.ones(rows.size), rows=rows,
                             n_input=int(Qa.shape[0]),
                             dropped=np.flatnonzero(~keep).astype(np.int64), unit_weights=True)
 
 
+def _row_norms(Q: np.ndarray) -> np.ndarray:
+    """``||Q_s||_2`` of every row, also for rows so small that ``Q_s ** 2`` underflows.
+
+    The plain ``sqrt(sum(Q_s ** 2))`` is exact enough (and kept bit for bit) while the squares
+    are normal numbers; rows whose largest entry is below ``_TINY_ROW`` are scaled by it
+    first, so that a state with ``Q = 1e-200`` is a point (``L > 0``) with ``||q|| = 1``.
+    """
+    L = np.sqrt(np.sum(Q * Q, axis=1))
+    big = np.max(np.abs(Q), axis=1)
+    tiny = (big > 0) & (big < _TINY_ROW)
+    if tiny.any():
+        scaled = Q[tiny] / big[tiny, None]
+        L[tiny] = big[tiny] * np.sqrt(np.sum(scaled * scaled, axis=1))
+    return L
+
+
 def _vector(a: object, name: str) -> np.ndarray:
-    arr = np.asarray(a, dtype=np.float64)
+    arr = _as_float_array(a, name)
     require(arr.ndim == 1 and arr.size >= 1, f"{name} must be a non-empty 1-d array, got shape "
                                              f"{arr.shape}")
     return arr
+
+
+# Centres beyond this would make |q_i - q'_i| overflow (and inf / inf is NaN).
+_MAX_CENTRE = 1e300
+
+
+def _check_operands(*arrays: tuple[np.ndarray, str, bool]) -> None:
+    """Finite operands, uncertainties >= 0, centres within :data:`_MAX_CENTRE`."""
+    for arr, name, is_u in arrays:
+        require(bool(np.all(np.isfinite(arr))), f"{name} must be finite (no NaN or infinity)")
+        if is_u:
+            require(bool(np.all(arr >= 0)), f"{name} must be >= 0 (an uncertainty)")
+        else:
+            require(bool(np.all(np.abs(arr) <= _MAX_CENTRE)),
+                    f"{name} has entries beyond {_MAX_CENTRE:g} in magnitude; rescale it")
 
 
 def distance(q1: object, u1: object, q2: object, u2: object) -> float:
@@ -229,7 +275,7 @@ def distance(q1: object, u1: object, q2: object, u2: object) -> float:
     a, b, c, d = (_vector(x, n) for x, n in ((q1, "q1"), (u1, "u1"), (q2, "q2"), (u2, "u2")))
     require(a.shape == b.shape == c.shape == d.shape,
             f"q1, u1, q2, u2 must have one shape, got {a.shape}, {b.shape}, {c.shape}, {d.shape}")
-    require(bool(np.all(b >= 0) and np.all(d >= 0)), "u1 and u2 must be >= 0")
+    _check_operands((a, "q1", False), (b, "u1", True), (c, "q2", False), (d, "u2", True))
     return float(fuzzy_distance(a, b, c, d))
 
 
@@ -249,11 +295,13 @@ def distances_to(q: object, u: object, centers_q: object, centers_u: object) -> 
         ``d(point, other_j)`` for every ``j``; equal to :func:`distance` up to rounding.
     """
     qa, ua = _vector(q, "q"), _vector(u, "u")
-    cq = np.asarray(centers_q, dtype=np.float64)
-    cu = np.asarray(centers_u, dtype=np.float64)
+    cq = _as_float_array(centers_q, "centers_q")
+    cu = _as_float_array(centers_u, "centers_u")
     m = qa.shape[0]
     require(ua.shape == (m,), f"u must have shape ({m},) like q, got {ua.shape}")
     require(cq.ndim == 2 and cq.shape[1] == m and cu.shape == cq.shape,
             f"centers_q and centers_u must both have shape (k, {m}), got {cq.shape}, {cu.shape}")
+    _check_operands((qa, "q", False), (ua, "u", True), (cq, "centers_q", False),
+                    (cu, "centers_u", True))
     d = np.abs(cq - qa) / ((ua + 1.0) * (cu + 1.0))
     return np.sqrt(np.sum(d * d, axis=1))

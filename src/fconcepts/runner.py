@@ -6,14 +6,23 @@ An interrupted invocation (Ctrl-C, SIGTERM, kill -9) leaves only complete files 
 the next invocation with the same parameters computes only the missing runs. Because run k
 draws its seed from the root seed alone, the results are identical whatever the number of jobs
 and whatever was resumed.
+
+Temporary files are named ``.<name>.<pid>.tmp`` (never ``run_*.npz``), so a half-written file
+is never taken for a finished run; those a dead process left behind are removed when a run
+starts. On SIGTERM the runs saved so far stay and :class:`Terminated` goes up (the CLI exits
+with 143); worker processes die with their parent, even after kill -9.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import logging
 import os
+import re
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -28,21 +37,75 @@ log = logging.getLogger(__name__)
 RunFn = Callable[[int], dict[str, np.ndarray]]
 
 
+def _temporary(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def _atomic_write(path: Path, write: Callable[[Any], None], mode: str) -> None:
+    """Write through ``write(fh)`` into a temporary file, fsync, then rename it to ``path``.
+
+    ``path`` is either absent, its old content, or complete; on any error (an interrupt
+    included) the temporary file is removed.
+    """
+    path = Path(path)
+    tmp = _temporary(path)
+    try:
+        with open(tmp, mode, encoding=None if "b" in mode else "utf-8") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
     """Write an ``.npz`` so that ``path`` is either absent or complete."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    _atomic_write(path, lambda fh: np.savez(fh, **arrays), "wb")
 
 
 def atomic_write_text(path: Path, text: str) -> None:
     """Write a text file so that ``path`` is either absent or complete."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    _atomic_write(path, lambda fh: fh.write(text), "w")
+
+
+# ".<name>.<pid>.tmp" (this module) or ".<name>.<pid>-<random>.tmp" (concept_files.save)
+_TEMPORARY = re.compile(r"^\..+\.(\d+)(?:-[A-Za-z0-9_]+)?\.tmp$")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # someone else's process (or a pid we cannot check): leave its file
+    return True
+
+
+def remove_stale_temporaries(folder: Path) -> list[Path]:
+    """Remove the temporary files in ``folder`` whose writing process no longer exists.
+
+    A kill -9 during an atomic write leaves ``.<name>.<pid>.tmp`` behind; it is never read
+    (finished runs are ``run_*.npz``), so this is tidying only. Files of live processes, and
+    any file not named like a temporary, are left alone. Returns the files removed.
+    """
+    removed = []
+    folder = Path(folder)
+    if not folder.is_dir():
+        return removed
+    for p in folder.iterdir():
+        m = _TEMPORARY.match(p.name)
+        if m and p.is_file() and not _alive(int(m.group(1))):
+            try:
+                p.unlink()
+                removed.append(p)
+            except OSError:  # gone meanwhile, or not ours to remove: harmless either way
+                pass
+    if removed:
+        log.info("removed %d leftover temporary file(s) in %s", len(removed), folder)
+    return removed
 
 
 class RunStore:
@@ -72,8 +135,10 @@ class RunStore:
         atomic_savez(self.path(k), arrays)
 
     def clear(self) -> None:
-        for p in self.folder.glob("*"):
-            p.unlink()
+        """Remove every run file (and temporary file) of the folder."""
+        for p in self.folder.iterdir():
+            if p.is_file() and (p.name.startswith("run_") or p.name.endswith(".tmp")):
+                p.unlink()
 
 
 class Progress:
@@ -111,10 +176,38 @@ class Progress:
 
 
 _WORKER: dict[str, Any] = {}
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def _init_worker(make_run: Callable[[], RunFn]) -> None:
+def _die_with_parent(parent: int) -> None:
+    """Make this worker end when the parent process does, even by kill -9.
+
+    Without it a killed parent leaves its workers blocked for ever on the task queue. Linux:
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; elsewhere a daemon thread watches the parent's pid.
+    """
+    done = False
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            done = libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            done = False
+    if not done:
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+    if os.getppid() != parent:  # the parent died before the above took effect
+        os._exit(1)
+
+
+def _init_worker(make_run: Callable[[], RunFn], parent: int | None = None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: just end
+    if parent is not None:
+        _die_with_parent(parent)
     _WORKER["run"] = make_run()
 
 
@@ -123,12 +216,15 @@ def _run_chunk(ks: list[int]) -> list[tuple[int, dict[str, np.ndarray]]]:
     return [(k, run(k)) for k in ks]
 
 
-class _Terminated(Exception):
-    pass
+class Terminated(Exception):
+    """Raised in the main process on SIGTERM while runs are computed (saved runs are kept)."""
+
+
+_Terminated = Terminated  # the former private name
 
 
 def _on_sigterm(signum, frame):  # noqa: ARG001
-    raise _Terminated()
+    raise Terminated("terminated by SIGTERM")
 
 
 def run_all(make_run: Callable[[], RunFn], n_runs: int, store: RunStore, keys: list[str],
@@ -140,6 +236,8 @@ def run_all(make_run: Callable[[], RunFn], n_runs: int, store: RunStore, keys: l
     are saved as they arrive. On SIGTERM or Ctrl-C the saved runs stay and the error goes up.
     """
     results: dict[int, dict[str, np.ndarray]] = {}
+    remove_stale_temporaries(store.folder)
+    remove_stale_temporaries(store.folder.parent)
     for k in range(n_runs):
         r = store.load(k, keys)
         if r is not None:
@@ -171,7 +269,7 @@ def _run_parallel(make_run, todo, store, results, jobs, progress) -> None:
     # fork: workers inherit the world and the hierarchy (and the loaded kernels) for free
     ctx = get_context("fork") if "fork" in get_all_start_methods() else None
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(make_run,))
+                               initargs=(make_run, os.getpid()))
     try:
         pending = {pool.submit(_run_chunk, c) for c in chunks}
         while pending:
@@ -182,8 +280,17 @@ def _run_parallel(make_run, todo, store, results, jobs, progress) -> None:
                     store.save(k, arrays)
                     progress.update()
     except BaseException:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets both
         pool.shutdown(wait=False, cancel_futures=True)
-        for p in list(getattr(pool, "_processes", {}).values()):
+        for p in procs:
             p.terminate()
+        for p in procs:  # reap them, so that none outlives the command
+            p.join(timeout=5)
+        # Let the pool's manager thread see its dead workers and close its pipes now: if it
+        # did so while the interpreter exits, concurrent.futures' exit hook could write to a
+        # pipe being closed and print a traceback ("Bad file descriptor").
+        if manager is not None:
+            manager.join(timeout=5)
         raise
     pool.shutdown(wait=True)

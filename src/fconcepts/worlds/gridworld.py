@@ -89,11 +89,11 @@ class GridMap:
                                                  f"{obs.shape}")
         goal = (int(self.goal[0]), int(self.goal[1]))
         require(0 <= goal[0] < obs.shape[0] and 0 <= goal[1] < obs.shape[1] and not obs[goal],
-                f"goal {goal} must be a free cell inside the {obs.shape} grid")
+                f"map {self.name!r}: goal {goal} must be a free cell inside the {obs.shape} grid")
         obs.setflags(write=False)
         object.__setattr__(self, "obstacle", obs)
         object.__setattr__(self, "goal", goal)
-        _check_reachable(obs, goal)
+        _check_reachable(obs, goal, self.name)
 
     # ------------------------------------------------------------------ parsing
     @classmethod
@@ -198,10 +198,11 @@ class GridMap:
         return not (0 <= row < H and 0 <= col < W) or bool(self.obstacle[row, col])
 
 
-def _check_reachable(obstacle: np.ndarray, goal: tuple[int, int]) -> None:
+def _check_reachable(obstacle: np.ndarray, goal: tuple[int, int], name: str = "map") -> None:
     """Require that every free cell can reach the goal (4-neighbour moves)."""
     H, W = obstacle.shape
-    require(int((~obstacle).sum()) >= 2, "map needs at least one free cell '.' besides the goal")
+    require(int((~obstacle).sum()) >= 2,
+            f"map {name!r} needs at least one free cell '.' besides the goal")
     seen = np.zeros_like(obstacle)
     seen[goal] = True
     queue = deque([goal])
@@ -212,12 +213,12 @@ def _check_reachable(obstacle: np.ndarray, goal: tuple[int, int]) -> None:
             if 0 <= rr < H and 0 <= cc < W and not obstacle[rr, cc] and not seen[rr, cc]:
                 seen[rr, cc] = True
                 queue.append((rr, cc))
-    require(int(seen.sum()) > 1, f"goal at (row, col) = {goal} is enclosed: it has no free "
-                                 "neighbour cell; open one of its neighbours")
+    require(int(seen.sum()) > 1, f"map {name!r}: goal at (row, col) = {goal} is enclosed: it "
+                                 "has no free neighbour cell; open one of its neighbours")
     cut = np.argwhere(~obstacle & ~seen)
     shown = ", ".join(str((int(r), int(c))) for r, c in cut[:8])
-    require(cut.size == 0, f"{len(cut)} free cells cannot reach the goal, e.g. (row, col) "
-                           f"{shown}; make them obstacles '#' or open a path")
+    require(cut.size == 0, f"map {name!r}: {len(cut)} free cells cannot reach the goal, e.g. "
+                           f"(row, col) {shown}; make them obstacles '#' or open a path")
 
 
 def load_map(map_path: str | Path | None = None) -> GridMap:
