@@ -32,10 +32,11 @@ def representative(members, q, u, w, centre_unc=False):
     for i in range(m):
         num = 0.0
         den = 0.0
+        shift = q[members[0]][i]  # the founder's q, as the kernel keeps its sums
         for x in members:
-            num += w[x] * q[x][i] / (u[x][i] + DELTA)
+            num += w[x] * (q[x][i] - shift) / (u[x][i] + DELTA)
             den += w[x] / (u[x][i] + DELTA)
-        cq.append(num / den)
+        cq.append(shift + num / den)
     wsum = 0.0
     for x in members:
         wsum += w[x]

@@ -96,8 +96,6 @@ def test_transfer_temperature(capsys, tmp_path):
     assert_clear_error(code, err, "transfer tau must be positive")
 
 
-@pytest.mark.xfail(reason="needs lead patch: ProtocolConfig names an empty --conditions "
-                          "(RELIABILITY.md, patch 4)", strict=True)
 def test_empty_conditions(capsys, tmp_path):
     code, _, err = cli(capsys, "reproduce", "gridworld", "--conditions", ",",
                        "--out", str(tmp_path))
@@ -277,8 +275,6 @@ def test_bad_concept_files_for_reproduce(capsys, tmp_path, example_file, how, ca
     assert not list((tmp_path / "out").rglob("run_*.npz"))
 
 
-@pytest.mark.xfail(reason="needs lead patch: prepare_folder does not count a folder without "
-                          "results as holding results (RELIABILITY.md, patch 2)", strict=True)
 def test_failed_start_does_not_block_the_corrected_command(capsys, tmp_path):
     bad = tmp_path / "bad.txt"
     bad.write_text("...\n...\n")
@@ -329,8 +325,6 @@ def test_from_config_missing_or_a_folder(capsys, tmp_path):
     assert_clear_error(code, err, str(tmp_path), "Is a directory")
 
 
-@pytest.mark.xfail(reason="needs lead patch: reproduce.load_config turns ValueError into "
-                          "InputError (RELIABILITY.md, patch 1)", strict=True)
 @pytest.mark.parametrize("protocol", [{**GOOD["protocol"], "thresholds": ["a"]}, "gridworld"])
 def test_from_config_wrong_types(capsys, tmp_path, protocol):
     path = _config(tmp_path, {**GOOD, "protocol": protocol})

@@ -331,7 +331,7 @@ def test_bsas_on_adversarial_points(pts, algorithm, centre_unc):
             assert np.array_equal(b.centers_q_[c], members[0])
             assert np.all(b.centers_u_[c] == 0)
     if np.all(q == q[0]) and eps[0] >= 2 * rounding(q).max():
-        assert k == 1  # identical points are one concept (see the xfail test below)
+        assert k == 1  # identical points are one concept (see the test below)
 
 
 @settings(max_examples=200, **SETTINGS)
@@ -368,9 +368,6 @@ def test_one_point_one_action_and_identical_points():
     np.testing.assert_allclose(h.levels[0].center_q, q[:1], rtol=1e-14)
 
 
-@pytest.mark.xfail(reason="needs lead patch: eq. 11's running sums in _kernels/clustering.py "
-                          "shifted by the cluster's first member, so that identical points "
-                          "give their exact centre (RELIABILITY.md, patch 6)", strict=True)
 def test_identical_points_are_one_concept_at_any_threshold():
     q = np.full((40, 2), -1e90)  # (w / delta) q rounds: the centre is off by ~1e74
     assert Hierarchy.build((q, np.zeros_like(q)), [1e-12]).counts() == [1]
@@ -421,9 +418,6 @@ def test_overflowing_q_raises_clear_error():
         learn(world, 1, config=LearnerConfig(alpha=0.5, gamma=0.9, max_steps=500), seed=0)
 
 
-@pytest.mark.xfail(reason="needs lead patch: QLearner.learn checks U (and the TD-target "
-                          "variance) for NaN/inf as it checks Q (RELIABILITY.md, patch 5)",
-                   strict=True)
 def test_overflowing_uncertainty_raises_clear_error():
     """Rewards of 1e200 keep Q finite, but the variance of the targets overflows to inf."""
     world = FiniteWorld.from_outcomes([[[(0.5, 0, 1e200, True), (0.5, 0, -1e200, True)]]], [1.0])

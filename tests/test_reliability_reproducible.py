@@ -112,8 +112,6 @@ def test_outputs_record_parameters_seed_and_versions(by_jobs, case):
     assert "root seed 3" in report and "config.json" in report
 
 
-@pytest.mark.xfail(reason="needs lead patch: reproduce.run_case stores the config in "
-                          "results.npz and source.npz (RELIABILITY.md, patch 3)", strict=True)
 def test_result_arrays_carry_their_config(by_jobs):
     folder = by_jobs["gridworld", 1]
     for name in ("results.npz", "source.npz"):
@@ -170,8 +168,6 @@ def test_unreadable_config_in_folder_needs_overwrite(by_jobs, tmp_path, capsys):
     assert_same_outputs(folder, by_jobs["gridworld", 1])
 
 
-@pytest.mark.xfail(reason="needs lead patch: prepare_folder refuses results without a "
-                          "config.json (RELIABILITY.md, patch 2)", strict=True)
 def test_results_without_config_are_refused(by_jobs, tmp_path, capsys):
     folder = tmp_path / "gridworld"
     shutil.copytree(by_jobs["gridworld", 1], folder)
@@ -181,8 +177,6 @@ def test_results_without_config_are_refused(by_jobs, tmp_path, capsys):
     assert code == 2 and "no config.json" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(reason="needs lead patch: --overwrite removes every old output at once "
-                          "(RELIABILITY.md, patch 2)", strict=True)
 def test_overwrite_removes_old_outputs_at_once(by_jobs, tmp_path):
     from fconcepts.reproduce import prepare_folder
 

@@ -113,8 +113,11 @@ class ProtocolConfig:
                 f"seed must be a non-negative integer, got {self.seed!r}")
         require(self.source_episodes >= 0, "source_episodes must be >= 0")
         unknown = [c for c in self.conditions if c not in CONDITIONS]
-        require(not unknown and len(self.conditions) >= 1,
-                f"unknown condition(s) {unknown}: choose from {', '.join(CONDITIONS)}")
+        require(len(self.conditions) >= 1,
+                f"conditions must name at least one condition, e.g. none,hierarchy; choose "
+                f"from {', '.join(CONDITIONS)}")
+        require(not unknown, f"unknown condition(s) {unknown}: choose from "
+                             f"{', '.join(CONDITIONS)}")
         require(len(set(self.conditions)) == len(self.conditions),
                 f"conditions repeat: {self.conditions}")
         require(self.rewards in ("paper", "gymnasium"),

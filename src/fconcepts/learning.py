@@ -278,6 +278,10 @@ class QLearner:
             raise FloatingPointError(
                 "Q became NaN or infinite: the rewards are too large for these alpha/gamma; "
                 "rescale the rewards or lower gamma")
+        if not (np.all(np.isfinite(self.U)) and np.all(np.isfinite(self._m2))):
+            raise FloatingPointError(
+                "U became NaN or infinite (the variance of the TD targets overflows): the "
+                "rewards are too large; rescale the rewards or lower gamma")
         return LearningResult(*out, Q=self.Q.copy(), U=self.U.copy(), C=self.C.copy(),
                               level_advised=per_level[0], level_optimal=per_level[1],
                               outcome_counts=counts if record_outcomes else None)

@@ -66,6 +66,20 @@ class CaseResult:
     optimal: np.ndarray | None = None  # (world states, actions), for measurement only
 
 
+def _holds_results(folder: Path) -> bool:
+    """Whether ``folder`` holds results: finished runs or a results file."""
+    return (folder / "results.npz").exists() or any((folder / "runs").glob("run_*.npz"))
+
+
+def _clear_results(folder: Path) -> None:
+    """For ``--overwrite``: remove the run files and every output file of ``folder`` at once,
+    so that no result of the old parameters sits beside the new config.json."""
+    RunStore(folder).clear()
+    for p in folder.iterdir():
+        if p.is_file():
+            p.unlink()
+
+
 def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
     """Create ``folder`` and its config; refuse one holding results of other parameters."""
     try:
@@ -77,10 +91,15 @@ def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
         raise InputError(f"output directory {folder} is not writable ({exc.strerror}); "
                          "choose another with --out") from exc
     path = folder / "config.json"
-    if path.exists():
+    if _holds_results(folder):  # only results are protected, not a config alone
         try:
             old = json.loads(path.read_text())["protocol"]
-        except (ValueError, KeyError, TypeError) as exc:
+        except FileNotFoundError as exc:
+            if not overwrite:
+                raise InputError(f"{folder} holds results but no config.json; pass --overwrite "
+                                 "to replace them, or choose another --out") from exc
+            old = None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
             if not overwrite:
                 raise InputError(f"{path} is unreadable ({exc}); pass --overwrite to replace "
                                  "the folder's results") from exc
@@ -93,7 +112,7 @@ def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
                     f"{folder} holds results of other parameters (differing: "
                     f"{', '.join(changed)}); pass --overwrite to replace them, or choose "
                     "another --out")
-            RunStore(folder).clear()
+            _clear_results(folder)
     doc = {"format": "fconcepts.reproduce", "version": 1, "protocol": cfg.to_dict(),
            "versions": versions(), "command": " ".join(sys.argv)}
     atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
@@ -109,8 +128,11 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     prepare_folder(folder, cfg, overwrite)
     world, perceptions = make_case(cfg)
     source = train_source(cfg, world, perceptions)
+    # every array file carries the parameters and versions that produced it
+    stamp = {"config_json": np.array(json.dumps({"protocol": cfg.to_dict(),
+                                                 "versions": versions()}))}
     atomic_savez(folder / "source.npz", {"Q": source.Q, "U": source.U, "C": source.C,
-                                         "returns": source.returns})
+                                         "returns": source.returns, **stamp})
     save_hierarchy(source.hierarchy, folder / "hierarchy.json",
                    metadata={"case": cfg.case, "protocol": cfg.to_dict()})
     ctx = case_context(cfg, world, perceptions, source)
@@ -126,7 +148,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     data = {c: {f: np.stack([runs[k][f"{c}/{f}"] for k in range(cfg.runs)]) for f in RUN_FIELDS}
             for c in cfg.conditions}
     atomic_savez(folder / "results.npz",
-                 {f"{c}_{f}": data[c][f] for c in cfg.conditions for f in RUN_FIELDS})
+                 {**{f"{c}_{f}": data[c][f] for c in cfg.conditions for f in RUN_FIELDS},
+                  **stamp})
     write_curves(folder / "curves.csv", data)
     result = CaseResult(cfg, source, data, folder, time.perf_counter() - t0, optimal)
     from fconcepts.report import write_report
@@ -155,12 +178,16 @@ def load_config(path: Path) -> ProtocolConfig:
         doc = json.loads(Path(path).read_text())
     except FileNotFoundError as exc:
         raise InputError(f"config file {path} not found") from exc
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise InputError(f"config file {path} is not valid JSON ({exc})") from exc
+    except OSError as exc:
+        raise InputError(f"config file {path} cannot be read ({exc.strerror})") from exc
     require(isinstance(doc, dict) and doc.get("format") == "fconcepts.reproduce",
             f"{path} is not an fconcepts reproduce config (format 'fconcepts.reproduce')")
     require(doc.get("version") == 1, f"{path}: unsupported config version {doc.get('version')}")
     try:
         return ProtocolConfig.from_dict(doc["protocol"])
-    except (KeyError, TypeError) as exc:
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from exc
+    except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: malformed protocol ({exc})") from exc

@@ -4,9 +4,9 @@ Pure kernels over arrays and scalars, wrapped by :mod:`fconcepts.clustering`. A 
 representative is ``<Q_FC, U_FC>``:
 
 - centre, eq. 11: ``Q_FC,i = sum_x w_x q_x,i / (u_x,i + delta) / sum_x w_x / (u_x,i + delta)``,
-  kept as two running sums per cluster, added in member order (so they equal a fresh sum over the
-  members in that order; plain sums, so rounding grows like n ulps: about 1e-11 relative for
-  1e5 identical points);
+  kept as two running sums per cluster, added in member order; the first is shifted by the
+  founder's ``q`` (``s + sum_x a_x (q_x - s) / sum_x a_x``), so that identical members give
+  their ``q`` exactly whatever the magnitude (rounding grows like n ulps of the spread);
 - uncertainty, eq. 12: ``U_FC,i = sum_x w_x |q_x,i - Q_FC,i| / (u_x,i + 1) / sum_x w_x``, which
   depends on the *current* centre. Up to ``big`` members it is recomputed over the members after
   every assignment (members are a linked list in assignment order). Beyond that an exact
@@ -146,15 +146,16 @@ def _band_spread(q, u, w, s, i, centre, st, bids, bcnt):
 @nb.njit(cache=True)
 def _open(q, u, w, x, k, delta, centre_unc, cl):
     """Open cluster ``k`` with the single member ``x`` (centre = q_x, U_FC = 0 exactly)."""
-    cq, cu, num, den, wsum, size, head, tail, nxt = cl
+    cq, cu, num, den, wsum, size, head, tail, nxt, shift = cl
     size[k] = 1
     head[k] = x
     tail[k] = x
     nxt[x] = -1
     wsum[k] = w[x]
     for i in range(q.shape[1]):
-        num[k, i] = w[x] * q[x, i] / (u[x, i] + delta)
+        num[k, i] = 0.0  # sum of a_x (q_x - shift): the founder adds nothing
         den[k, i] = w[x] / (u[x, i] + delta)
+        shift[k, i] = q[x, i]
         cq[k, i] = q[x, i]
         cu[k, i] = 1.0 / den[k, i] if centre_unc else 0.0
 
@@ -162,7 +163,7 @@ def _open(q, u, w, x, k, delta, centre_unc, cl):
 @nb.njit(cache=True)
 def _add(q, u, w, x, k, delta, centre_unc, big, cl, inc, acc):
     """Add point ``x`` to cluster ``k`` and update its representative (eq. 11, 12)."""
-    cq, cu, num, den, wsum, size, head, tail, nxt = cl
+    cq, cu, num, den, wsum, size, head, tail, nxt, shift = cl
     slot, st, bids, bcnt, below, above, n_slots = inc
     m = q.shape[1]
     nxt[tail[k]] = x
@@ -172,9 +173,9 @@ def _add(q, u, w, x, k, delta, centre_unc, big, cl, inc, acc):
     wsum[k] += w[x]
     # Eq. 11: running weighted sums, then the centre.
     for i in range(m):
-        num[k, i] += w[x] * q[x, i] / (u[x, i] + delta)
+        num[k, i] += w[x] * (q[x, i] - shift[k, i]) / (u[x, i] + delta)
         den[k, i] += w[x] / (u[x, i] + delta)
-        cq[k, i] = num[k, i] / den[k, i]
+        cq[k, i] = shift[k, i] + num[k, i] / den[k, i]
     # Eq. 12: spread around the current centre.
     s = slot[k]
     if s < 0 and size[k] > big:
@@ -255,7 +256,7 @@ def bsas(q, u, w, order, eps, max_clusters, two_pass, centre_unc, delta, big, ba
     labels = np.full(n, -1, dtype=np.int64)
     cl = (np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty(n),
           np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-          np.empty(n, dtype=np.int64))
+          np.empty(n, dtype=np.int64), np.empty((n, m)))
     max_slots = n // (big + 1) + 1
     inc = (np.full(n, -1, dtype=np.int64), np.empty((max_slots, m, 7)),
            np.empty((max_slots, m, band), dtype=np.int64), np.zeros((max_slots, m), np.int64),
