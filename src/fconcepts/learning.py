@@ -267,7 +267,7 @@ class QLearner:
             float(cfg.tau_scale), float(cfg.tau_decay), float(cfg.tau_min), by_steps,
             self.steps_done if by_steps else self.episodes_done,
             n_episodes, int(cfg.max_steps),
-            t.H, t.center_q, t.center_u, t.action_values, t.level_offsets, t.top, t.tau,
+            t.H, t.center_q, t.center_w, t.action_values, t.level_offsets, t.top, t.tau,
             t.level_mode, t.query_mode, t.query_q, t.query_u, opt, r_policy, psi0, upsilon,
             t.ident_mode, t.ident_par, t.sig_level, t.sig_mean, t.sig_var, t.sig_logprior,
             self._rsum, self._rsq, t.mod_off, t.mod_p, t.mod_next, t.mod_r, t.src_q, t.prior,

@@ -54,11 +54,19 @@ def softmax_sample(vals: list[float], tau: float, rng: Xoshiro256) -> int:
 
 
 def nearest(q: list[float], u: list[float], rows: range, cq: np.ndarray, cu: np.ndarray) -> int:
-    """Nearest concept row (eq. 14, 15), ties to the lowest row."""
+    """Nearest concept row (eq. 14, 15), ties to the lowest row.
+
+    Eq. 15 as the kernel computes it: ``|q_i - Q_i| * (w_i * W_i)`` with ``w = 1 / (u + 1)``
+    and ``W = 1 / (U + 1)``.
+    """
+    w = [1.0 / (x + 1.0) for x in u]
+    cw = 1.0 / (np.asarray(cu, dtype=float) + 1.0)
     best, best_d = rows.start, math.inf
     for c in rows:
-        d = sum((abs(q[i] - cq[c, i]) / ((u[i] + 1.0) * (cu[c, i] + 1.0))) ** 2
-                for i in range(len(q)))
+        d = 0.0
+        for i in range(len(q)):
+            t = abs(q[i] - float(cq[c, i])) * (w[i] * float(cw[c, i]))
+            d += t * t
         if d < best_d:
             best, best_d = c, d
     return best

@@ -26,7 +26,7 @@ _LEVEL_MODES = {"hierarchy": LEVEL_PAPER, "flat": LEVEL_FLAT}
 class _KernelTransfer(NamedTuple):
     H: int
     center_q: np.ndarray
-    center_u: np.ndarray
+    center_w: np.ndarray  # 1 / (center_u + 1): the kernel's form of eq. 15
     action_values: np.ndarray
     level_offsets: np.ndarray
     top: int
@@ -188,7 +188,7 @@ def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,
     return _KernelTransfer(
         policy.n_levels,
         np.ascontiguousarray(a.center_q, dtype=np.float64),
-        np.ascontiguousarray(a.center_u, dtype=np.float64),
+        1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0),
         np.ascontiguousarray(a.action_values, dtype=np.float64),
         np.ascontiguousarray(a.level_offsets, dtype=np.int64),
         int(a.top), float(policy.tau or 0.0), _LEVEL_MODES[policy.levels], mode, qq, qu,

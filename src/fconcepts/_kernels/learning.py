@@ -10,6 +10,7 @@ import numpy as np
 
 from fconcepts._kernels.identification import (
     IDENT_LOCALISE,
+    IDENT_NONE,
     IDENT_SIGNATURE,
     P_C0,
     P_EPS,
@@ -58,10 +59,13 @@ def _softmax_sample(vals, tau, rng_state, buf):
 
 
 @nb.njit(cache=True)
-def _nearest_concept(q_row, u_row, lo, hi, center_q, center_u):
-    """Nearest concept among rows ``lo:hi`` to the point ``(q_row, u_row)`` (eq. 14, 15).
+def _nearest_concept(q_row, w_row, lo, hi, center_q, center_w):
+    """Nearest concept among rows ``lo:hi`` to the point ``q_row`` (eq. 14, 15).
 
-    Ties go to the lowest row.
+    Eq. 15 as ``|q_i - Q_i| * (w_i * W_i)`` with the reciprocals ``w = 1 / (u + 1)`` of the
+    point and ``W = 1 / (U + 1)`` of the concepts computed beforehand: products, not
+    divisions, in the hot loop (equal to the quotient up to rounding). Ties go to the lowest
+    row.
     """
     m = q_row.shape[0]
     best = lo
@@ -69,7 +73,7 @@ def _nearest_concept(q_row, u_row, lo, hi, center_q, center_u):
     for c in range(lo, hi):
         acc = 0.0
         for i in range(m):
-            d = abs(q_row[i] - center_q[c, i]) / ((u_row[i] + 1.0) * (center_u[c, i] + 1.0))
+            d = abs(q_row[i] - center_q[c, i]) * (w_row[i] * center_w[c, i])
             acc += d * d
         if acc < best_d:
             best_d = acc
@@ -79,14 +83,19 @@ def _nearest_concept(q_row, u_row, lo, hi, center_q, center_u):
 
 @nb.njit(cache=True)
 def _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u,
-                      center_q, center_u, level_offsets, top, point_q, point_u):
-    """The concept that advises state ``s`` (world state ``s_w``) visited ``M < H`` times."""
+                      center_q, center_w, level_offsets, top, point_q, point_w):
+    """The concept that advises state ``s`` (world state ``s_w``) visited ``M < H`` times.
+
+    ``center_w = 1 / (center_u + 1)``; ``point_q, point_w`` are scratch space.
+    """
     level = 1 if level_mode == LEVEL_FLAT else H - M
     lo = level_offsets[level - 1]
     hi = level_offsets[level]
     m = Q.shape[1]
     if query_mode == QUERY_GIVEN:
-        return _nearest_concept(query_q[s_w], query_u[s_w], lo, hi, center_q, center_u)
+        for i in range(m):
+            point_w[i] = 1.0 / (query_u[s_w, i] + 1.0)
+        return _nearest_concept(query_q[s_w], point_w, lo, hi, center_q, center_w)
     norm = 0.0
     for i in range(m):
         norm += Q[s, i] * Q[s, i]
@@ -95,12 +104,12 @@ def _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query
         return top  # L = 0: no functional point yet (SPEC 7 step 3)
     for i in range(m):
         point_q[i] = Q[s, i] / norm
-        point_u[i] = U[s, i] / norm
-    return _nearest_concept(point_q, point_u, lo, hi, center_q, center_u)
+        point_w[i] = 1.0 / (U[s, i] / norm + 1.0)  # u = U / L (eq. 6)
+    return _nearest_concept(point_q, point_w, lo, hi, center_q, center_w)
 
 
 @nb.njit(cache=True)
-def _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u, center_q, center_u,
+def _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u, center_q, center_w,
             action_values, level_offsets, top, point_q, point_u, ident_mode, ident_par,
             sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv):
     """The values the advice of state ``s`` (visited ``M < H`` times) acts on: a row of
@@ -116,7 +125,7 @@ def _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u, cen
                                ident_par[P_NOISE])
         return action_values[fh]
     fh = _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u,
-                           center_q, center_u, level_offsets, top, point_q, point_u)
+                           center_q, center_w, level_offsets, top, point_q, point_u)
     return action_values[fh]
 
 
@@ -125,7 +134,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                  Q, U, C, mean, m2, rng_state,
                  alpha, gamma, K, U0, tau_scale, tau_decay, tau_min, tau_by_steps, counter0,
                  n_episodes, max_steps,
-                 H, center_q, center_u, action_values, level_offsets, top, transfer_tau,
+                 H, center_q, center_w, action_values, level_offsets, top, transfer_tau,
                  level_mode, query_mode, query_q, query_u, optimal,
                  reuse_policy, psi0, upsilon,
                  ident_mode, ident_par, sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq,
@@ -140,7 +149,8 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     shape (n_ids, m), updated in place: ``Q, U, C`` (int64) and the Welford accumulators ``mean,
     m2`` of the TD targets. ``counter0`` is the number of episodes (or steps, with
     ``tau_by_steps``) already done, for the temperature ``tau_scale * exp(-tau_decay * n) +
-    tau_min``. With ``H >= 1`` the hierarchy arrays advise states visited ``M < H`` times
+    tau_min``. With ``H >= 1`` the hierarchy arrays (``center_w = 1 / (center_u + 1)``) advise
+    states visited ``M < H`` times
     (SPEC 7); ``H = 0`` turns transfer off. ``transfer_tau <= 0`` means the learner's own tau.
     ``optimal`` (S_w, m) bool, if it has rows, marks optimal actions to score advice.
     ``reuse_policy`` (S_w,), if it has entries, is a past policy over *world* states reused by
@@ -203,10 +213,15 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
             if reuse and uniform(rng_state) < psi:
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
             elif M < H:
-                vals = _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u,
-                               center_q, center_u, action_values, level_offsets, top, point_q,
-                               point_u, ident_mode, ident_par, sig_level, sig_mean, sig_var,
-                               sig_logprior, rsum, rsq, filt, src_q, adv)
+                if ident_mode == IDENT_NONE:  # the paper's lookup, called directly: hot path
+                    vals = action_values[_advising_concept(
+                        s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u, center_q,
+                        center_w, level_offsets, top, point_q, point_u)]
+                else:
+                    vals = _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q,
+                                   query_u, center_q, center_w, action_values, level_offsets,
+                                   top, point_q, point_u, ident_mode, ident_par, sig_level,
+                                   sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv)
                 a = _softmax_sample(vals, transfer_tau if transfer_tau > 0.0 else tau,
                                     rng_state, buf)
                 advised += 1
@@ -254,7 +269,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                 rsq[s, a] += r * r
             if handover and M < H and n == H:  # the advice ends: seed Q(s) from it
                 vals = _advice(s, s_w, Q, U, C, H, H - 1, level_mode, query_mode, query_q,
-                               query_u, center_q, center_u, action_values, level_offsets, top,
+                               query_u, center_q, center_w, action_values, level_offsets, top,
                                point_q, point_u, ident_mode, ident_par, sig_level, sig_mean,
                                sig_var, sig_logprior, rsum, rsq, filt, src_q, adv)
                 for i in range(m):
