@@ -57,12 +57,12 @@ def _python_rate(world, n_episodes: int) -> tuple[float, int]:
 
 def _transfer_rates(quick: bool) -> list[dict]:
     """Target steps per second on the paper's taxi protocol, without and with transfer."""
-    from fconcepts.experiments import ProtocolConfig, make_case, train_source, transfer_policy
+    from fconcepts.experiments import ProtocolConfig, case_context, make_case, train_source
 
     cfg = ProtocolConfig(case="taxi")
     world, perceptions = make_case(cfg)
     source = train_source(cfg, world, perceptions)
-    policy = transfer_policy(cfg, source.hierarchy)
+    policy = case_context(cfg, world, perceptions, source).policy()
     target = perceptions["target"].percept
     runs, episodes = (5, 500) if quick else (40, 500)
     rates = {}

@@ -150,12 +150,3 @@ def summary_lines(rows: list[Metric]) -> list[str]:
             out.append(f"{r.case:10s} {r.condition:13s} jumpstart {r.value:+9.1f} "
                        f"[{r.ci_low:+.1f}, {r.ci_high:+.1f}]: {verdict} none")
     return out
-
-
-def all_conditions() -> tuple[str, ...]:
-    """Every condition the runner knows."""
-    return tuple(CONDITIONS)
-
-
-__all__ = ["case_metrics", "metrics_csv", "write_compare", "write_combined", "summary_lines",
-           "all_conditions"]

@@ -22,7 +22,6 @@ from fconcepts.hierarchy import Hierarchy
 from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner, rng_state
 from fconcepts.perception import Perception
-from fconcepts.transfer import TransferPolicy
 from fconcepts.worlds.base import FiniteWorld
 
 log = logging.getLogger(__name__)
@@ -292,8 +291,3 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
         for f in RUN_FIELDS:
             out[f"{cond}/{f}"] = getattr(res, f)
     return out
-
-
-def transfer_policy(cfg: ProtocolConfig, hierarchy: Hierarchy) -> TransferPolicy:
-    """The paper's transfer policy for ``hierarchy`` (SPEC 7)."""
-    return TransferPolicy(hierarchy, tau=cfg.transfer_tau)

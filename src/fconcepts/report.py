@@ -64,7 +64,7 @@ def _verdict_thresholds(tab, a: str, b: str) -> tuple[list[str], int, int]:
     return out, lower, higher
 
 
-def claim_section(result) -> list[str]:
+def claim_section(result, tab) -> list[str]:
     """The paper's claim, checked: early reward up, episodes to each threshold down."""
     d = result.data
     if "hierarchy" not in d or "none" not in d:
@@ -74,8 +74,6 @@ def claim_section(result) -> list[str]:
     early = paired_difference(_window(a, 0, min(EARLY, n_ep)), _window(b, 0, min(EARLY, n_ep)))
     late_lo = max(0, n_ep - LATE)
     late = paired_difference(_window(a, late_lo, n_ep), _window(b, late_lo, n_ep))
-    tab = threshold_table({"none": b, "hierarchy": a}, n_boot=500,
-                          seed=result.config.seed)
     per_level, lower, higher = _verdict_thresholds(tab, "hierarchy", "none")
     raises = early.low > 0
     lines = [
@@ -174,7 +172,7 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         "resamples of the runs. The paper's numbers for this table did not survive in our copy "
         "of the paper, so they cannot be set beside ours.", "",
         *_threshold_lines(tab, conditions), "",
-        "## The paper's claim, checked", "", *claim_section(result), "",
+        "## The paper's claim, checked", "", *claim_section(result, tab), "",
         "## Why: what the hierarchy advises", "", *why_section(result, world), "",
         "## Other measures", "",
     ]
