@@ -150,7 +150,10 @@ def test_compare_end_to_end(tmp_path, capsys):
     assert {r["condition"] for r in rows} == set(CONDITIONS)
     metrics = {r["metric"] for r in rows}
     assert metrics == {"jumpstart", "asymptotic", "total_reward", "transfer_ratio",
-                       "advice_quality", *(f"time_to_{x}" for x in range(40, 100, 10))}
+                       "advice_quality", "final_greedy", "final_greedy_success",
+                       *(f"time_to_{x}" for x in range(40, 100, 10))}
+    success = [float(r["value"]) for r in rows if r["metric"] == "final_greedy_success"]
+    assert len(success) == len(CONDITIONS) and all(0.0 <= v <= 1.0 for v in success)
     quality = {r["condition"] for r in rows if r["metric"] == "advice_quality"}
     assert quality == {"hierarchy", "flat", "shuffled", "oracle-query",
                        *(c.name for c in IDENTIFICATION)}

@@ -5,7 +5,12 @@ conditions, and that none of them can read the world state or the true mapping."
 import numpy as np
 import pytest
 
-from fconcepts._kernels.identification import filter_start, filter_step, signature_concept
+from fconcepts._kernels.identification import (
+    belief_sample,
+    filter_start,
+    filter_step,
+    signature_concept,
+)
 from fconcepts.conditions import CONDITIONS, CaseContext
 from fconcepts.experiments import ProtocolConfig, case_context, make_case, seeds, train_source
 from fconcepts.identification import SourceModel, concept_norms, localisation
@@ -13,7 +18,8 @@ from fconcepts.learning import QLearner
 from fconcepts.transfer import kernel_arrays
 
 NEW = ("scaled-advice", "scaled-handover", "reward-signature", "localisation",
-       "localisation-handover")
+       "localisation-handover", "localisation-explore", "localisation-short",
+       "posterior-sampling")
 
 
 @pytest.fixture(scope="module")
@@ -81,6 +87,23 @@ def test_filter_falls_back_to_the_prior_when_no_source_state_explains_the_reward
     filter_step(filt, 0, 7.0, 0, 1, model.off, model.p, model.next, model.r, prior, counts,
                 tot, 1.0, 1.0, 0.1, np.empty(2))
     np.testing.assert_allclose(filt, prior)
+
+
+@pytest.mark.parametrize("u, x", [(0.0, 0), (0.19, 0), (0.2, 1), (0.69, 1), (0.7, 3),
+                                  (0.999, 3)])
+def test_posterior_sampling_draws_by_the_cumulative_posterior(u, x):
+    b = np.array([0.2, 0.5, 0.0, 0.3])  # x = 2 has no mass and is never drawn
+    src_q = np.arange(8.0).reshape(4, 2)
+    out = np.empty(2)
+    belief_sample(b, src_q, out, u)
+    np.testing.assert_array_equal(out, src_q[x])
+
+
+def test_posterior_sampling_never_draws_a_state_without_mass():
+    b = np.array([0.3, 0.3, 0.0])  # sums below u: rounding must not pick x = 2
+    out = np.empty(1)
+    belief_sample(b, np.array([[1.0], [2.0], [3.0]]), out, 0.9)
+    assert out[0] == 2.0
 
 
 def test_signature_picks_the_concept_whose_rewards_match():

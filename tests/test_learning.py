@@ -166,6 +166,50 @@ def test_flat_levels_use_level_one_only():
     assert res.advised[0] == 4
 
 
+@pytest.mark.parametrize("handover, q", [
+    ("off", [0.1, 0.0, 0.0]),  # the paper: concepts only choose actions
+    ("seed", [1.0, 0.5, 0.25]),  # Q(s) = the advised values
+    ("untried", [0.1, 0.5, 0.25]),  # only the untried actions take them
+    ("explore", [0.1, 0.1, 0.1]),  # untried actions raised to the best tried value
+])
+def test_handover_rewrites_q_when_the_advice_ends(handover, q):
+    """One state, one level (H = 1) whose concept advises action 0 (values 1, 0.5, 0.25 at
+    transfer tau 1e-3). Q starts at 0, so the first step is advised by the top concept;
+    its update Q(0) = 0.9 * 0 + 0.1 * (1 + 0.9 * 0) = 0.1 makes M = H and the advice ends."""
+    world = FiniteWorld.from_outcomes(
+        [[[(1.0, 0, r, False)] for r in (1.0, 10.0, 100.0)]], [1.0])
+    av = np.array([[1.0, 0.5, 0.25]])
+    arrays = Arrays(av, np.zeros((1, 3)), av, np.array([0, 1]), 0)
+    agent = QLearner(world, config=LearnerConfig(max_steps=1))
+    res = agent.learn(1, seed=0, transfer=TransferPolicy(arrays, tau=1e-3, handover=handover))
+    assert res.advised[0] == 1
+    np.testing.assert_allclose(res.Q, [q], rtol=0, atol=1e-15)
+
+
+def test_advise_visits_shortens_the_advice():
+    """The schedule world of the test above with three levels, advising only while M < 1:
+    one advised step (action 2, from the top concept), then the learner's own softmax."""
+    world = FiniteWorld.from_outcomes(
+        [[[(1.0, 0, r, False)] for r in (1.0, 10.0, 100.0)]], [1.0])
+    av = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    arrays = Arrays(av, np.zeros((3, 3)), av, np.array([0, 1, 2, 3]), 2)
+    agent = QLearner(world, config=LearnerConfig(max_steps=6))
+    res = agent.learn(1, seed=0, transfer=TransferPolicy(arrays, tau=1e-3, advise_visits=1))
+    assert res.advised[0] == 1 and res.C[0, 2] >= 1
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"handover": "sometimes"}, "handover must be one of"),
+    ({"advise_visits": 0}, "advise_visits must be a positive integer"),
+    ({"advise_visits": 4}, "only localisation can advise beyond"),
+])
+def test_transfer_policy_rejects_bad_options(kwargs, match):
+    av = np.eye(3)
+    arrays = Arrays(av, np.zeros((3, 3)), av, np.array([0, 1, 2, 3]), 2)
+    with pytest.raises(InputError, match=match):
+        TransferPolicy(arrays, **kwargs)
+
+
 def test_transfer_off_equals_plain_learner():
     world = random_world(5)
     a = learn(world, 20, seed=9)

@@ -50,6 +50,23 @@ def test_advice_quality_is_pooled_and_tested_against_the_control():
     assert rows[("cond", "advice_quality")].p_value is not None
 
 
+def test_final_greedy_metrics_are_run_means_tested_against_the_baseline():
+    e = np.arange(12, dtype=float)
+    ret = {"none": np.stack([e, e + 1, e + 3]), "cond": np.stack([e, e + 1, e + 3]) + 2}
+    greedy = {"none": (np.array([100.0, 120.0, 80.0]), np.array([1.0, 1.0, 0.5])),
+              "cond": (np.array([90.0, 130.0, 50.0]), np.array([1.0, 1.0, 0.0]))}
+    rows = {(r.condition, r.metric): r for r in transfer_metrics("toy", ret, None, greedy,
+                                                                  n_resamples=200)}
+    assert rows[("cond", "final_greedy")].value == pytest.approx(90.0)
+    assert rows[("none", "final_greedy")].value == pytest.approx(100.0)
+    assert rows[("cond", "final_greedy_success")].value == pytest.approx(2 / 3)
+    assert rows[("none", "final_greedy")].p_value is None
+    # paired differences -10, +10, -30: t = -10 / (20 / sqrt 3), two-sided p
+    from scipy import stats
+    assert rows[("cond", "final_greedy")].p_value == pytest.approx(
+        stats.ttest_rel([90.0, 130.0, 50.0], [100.0, 120.0, 80.0]).pvalue)
+
+
 def test_bootstrap_interval_covers_the_mean_about_95_percent():
     """200 samples of 40 draws of N(3, 2): the BCa interval should cover 3 in about 95 % of
     them; binomial sd is 1.5 %, so [0.89, 0.99] fails only for a badly wrong interval."""

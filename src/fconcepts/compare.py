@@ -18,7 +18,7 @@ from fconcepts.runner import atomic_write_text
 
 CSV_COLUMNS = ("case", "condition", "metric", "value", "ci_low", "ci_high", "p_value")
 TABLE_METRICS = ("jumpstart", "asymptotic", "total_reward", "transfer_ratio", "time_to_50",
-                 "time_to_90", "advice_quality")
+                 "time_to_90", "final_greedy", "advice_quality")
 
 
 def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
@@ -27,8 +27,10 @@ def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
     returns = {c: d["returns"] for c, d in data.items()}
     advice = {c: (d["advised"].sum(axis=1), d["advised_optimal"].sum(axis=1))
               for c, d in data.items() if d["advised"].sum() > 0}
+    greedy = {c: (d["greedy_return"][:, 0], d["greedy_success"][:, 0])
+              for c, d in data.items() if "greedy_return" in d}
     baseline = "none" if "none" in returns else next(iter(returns))
-    return transfer_metrics(result.config.case, returns, advice, baseline=baseline,
+    return transfer_metrics(result.config.case, returns, advice, greedy, baseline=baseline,
                             n_resamples=n_resamples, seed=result.config.seed)
 
 
@@ -110,6 +112,8 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
         "the curve); transfer_ratio: (A - A_none) / A_none, areas above the floor of `none`'s "
         "run-mean curve; time_to_x: the SPEC 8 single-curve episodes to x % of max (0 = never; "
         f"all levels {', '.join(str(int(v * 100)) for v in PAPER_LEVELS)} in `metrics.csv`); "
+        "final_greedy: mean return of 100 roll-outs of each run's final greedy policy "
+        "(argmax of the target's own Q, no advice; `final_greedy_success` in `metrics.csv`); "
         "advice_quality: share of advised steps whose advised best action is optimal (value "
         "iteration on the world, for measurement only).",
         "- Tests: per-run means (jumpstart, asymptotic, total reward, transfer ratio) use the "

@@ -160,12 +160,12 @@ def _unit_top(ctx: CaseContext) -> np.ndarray:
     return np.array(ctx.hierarchy.top_concept().action_values, dtype=np.float64)
 
 
-def _scaled_advice(ctx, seed, handover=False):
+def _scaled_advice(ctx, seed, handover="off"):
     p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, handover=handover)
     return RunSetup(_unit_top(ctx), p)
 
 
-def _reward_signature(ctx, seed, handover=False):
+def _reward_signature(ctx, seed, handover="off"):
     sig = _cached(ctx, "signature", lambda: ident.signature_identification(
         ctx.hierarchy, _model(ctx), level=1))
     p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, identification=sig,
@@ -173,10 +173,16 @@ def _reward_signature(ctx, seed, handover=False):
     return RunSetup(_unit_top(ctx), p)
 
 
-def _localisation(ctx, seed, handover=False):
-    loc = _cached(ctx, "localisation", lambda: ident.localisation(_model(ctx), ctx.source_Q))
+# localisation-short: advice length, chosen on seed 0 among 5, 8, 10 and H
+# (docs/identification.md)
+SHORT_ADVICE = 5
+
+
+def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False):
+    key = "localisation-sample" if sample else "localisation"
+    loc = _cached(ctx, key, lambda: ident.localisation(_model(ctx), ctx.source_Q, sample=sample))
     p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
-                       handover=handover)
+                       handover=handover, advise_visits=advise_visits)
     return RunSetup(_unit_top(ctx), p)
 
 
@@ -192,10 +198,20 @@ IDENTIFICATION = (
               "source's Q", False, _localisation),
     Condition("localisation-handover", "localisation, and Q(s) seeded with the posterior mean "
               "of the source's Q when the advice of s ends", False,
-              lambda ctx, seed: _localisation(ctx, seed, handover=True)),
+              lambda ctx, seed: _localisation(ctx, seed, handover="seed")),
+    Condition("localisation-explore", "localisation, and the actions of s never tried raised "
+              "to its best tried value when the advice of s ends (the target explores them)",
+              False, lambda ctx, seed: _localisation(ctx, seed, handover="explore")),
+    Condition("localisation-short", "localisation advising only the first "
+              f"{SHORT_ADVICE} visits of a state (M < {SHORT_ADVICE} instead of M < H), so "
+              "that the target's own exploration starts sooner", False,
+              lambda ctx, seed: _localisation(ctx, seed, advise_visits=SHORT_ADVICE)),
+    Condition("posterior-sampling", "localisation, advising with the source values of one "
+              "source state drawn from the posterior at each advised step (Thompson sampling)",
+              False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
     Condition("scaled-handover", "scaled-advice, and Q(s) seeded with the advised values "
               "when the advice of s ends", False,
-              lambda ctx, seed: _scaled_advice(ctx, seed, handover=True)),
+              lambda ctx, seed: _scaled_advice(ctx, seed, handover="seed")),
 )
 
 

@@ -189,7 +189,8 @@ class GreedyCheck:
 
 
 def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
-                 n_episodes: int = 2000, seed: int = 0, max_steps: int = 1000) -> GreedyCheck:
+                 n_episodes: int = 2000, seed: int | np.random.SeedSequence = 0,
+                 max_steps: int = 1000) -> GreedyCheck:
     """Roll out ``argmax Q`` from the start distribution (wraps the ``greedy_rollouts`` kernel)."""
     ret = np.zeros(n_episodes)
     length = np.zeros(n_episodes, np.int64)
@@ -262,7 +263,15 @@ def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.n
 
 
 RUN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal", "level_advised",
-              "level_optimal")
+              "level_optimal", "greedy_return", "greedy_success")
+# Roll-outs of each run's final greedy policy (argmax of the target's own Q, no advice).
+GREEDY_EPISODES = 100
+
+
+def greedy_seed(seed: np.random.SeedSequence) -> np.random.SeedSequence:
+    """The seed of run k's final greedy roll-outs: one per run, shared by every condition
+    (paired), apart from the learner's stream."""
+    return np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 0x67726479))
 
 
 def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str, Perception],
@@ -276,8 +285,10 @@ def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str,
 def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
             optimal: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Run k of every condition, all from run k's seed (paired). Returns flat arrays
-    ``{condition}/{field}`` for each field of ``RUN_FIELDS``: per episode (episodes,), and per
-    hierarchy level (H + 1,) for ``level_*``.
+    ``{condition}/{field}`` for each field of ``RUN_FIELDS``: per episode (episodes,), per
+    hierarchy level (H + 1,) for ``level_*``, and (1,) for ``greedy_*``: the mean return and
+    success rate of ``GREEDY_EPISODES`` roll-outs of the run's final greedy policy (the
+    target's own Q; advice plays no part).
 
     ``optimal`` (world states, actions) only scores the advice; the agents never see it.
     """
@@ -288,6 +299,10 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
         res = agent.learn(cfg.episodes, seed=seed, transfer=setup.transfer,
                           optimal=optimal if setup.transfer is not None else None,
                           reuse=setup.reuse)
-        for f in RUN_FIELDS:
+        g = greedy_check(ctx.world, ctx.target_percept, agent.Q, GREEDY_EPISODES,
+                         greedy_seed(seed), cfg.learner.max_steps)
+        for f in RUN_FIELDS[:-2]:
             out[f"{cond}/{f}"] = getattr(res, f)
+        out[f"{cond}/greedy_return"] = np.array([g.mean_return])
+        out[f"{cond}/greedy_success"] = np.array([g.success_rate])
     return out

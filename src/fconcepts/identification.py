@@ -35,6 +35,7 @@ from fconcepts._kernels.identification import (
     P_HANDOVER,
     P_KAPPA,
     P_NOISE,
+    P_SAMPLE,
 )
 from fconcepts.errors import require
 
@@ -168,13 +169,16 @@ class Identification:
     model: SourceModel | None = None
     src_q: np.ndarray | None = None
     prior: np.ndarray | None = None
+    sample: bool = False
 
-    def params(self, handover: bool) -> np.ndarray:
-        """The float parameter vector ``ident_par`` of the kernel."""
+    def params(self, handover: int = 0) -> np.ndarray:
+        """The float parameter vector ``ident_par`` of the kernel (``handover``: a
+        ``HANDOVER_*`` code of :mod:`fconcepts._kernels.identification`)."""
         par = np.zeros(N_PAR)
         par[P_EPS], par[P_C0], par[P_KAPPA] = self.eps, self.c0, self.kappa
         par[P_NOISE] = self.noise_var
-        par[P_HANDOVER] = float(handover)
+        par[P_HANDOVER] = float(int(handover))
+        par[P_SAMPLE] = float(self.sample)
         return par
 
     @property
@@ -193,16 +197,18 @@ def signature_identification(hierarchy, model: SourceModel, level: int = 1,
 
 
 def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
-                 c0: float = 1000.0, kappa: float = 1.0) -> Identification:
+                 c0: float = 1000.0, kappa: float = 1.0, sample: bool = False) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
     (source units). ``eps`` mixes the prior into every prediction; ``kappa`` tempers the
-    emission. The prior is uniform over the states the source tried."""
+    emission. The prior is uniform over the states the source tried. ``sample``: act on the
+    values of one source state drawn from the posterior at each advised step instead of the
+    posterior mean (posterior / Thompson sampling)."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
     Q = np.ascontiguousarray(source_Q, dtype=np.float64)
     require(Q.shape == (model.n_states, model.n_actions), "source_Q must match the model")
     tried = model.visits.sum(axis=1) > 0
     prior = tried / max(int(tried.sum()), 1)
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
-                          model=model, src_q=Q, prior=prior.astype(float))
+                          model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample))

@@ -227,6 +227,7 @@ def _bootstrap_p(diffs: np.ndarray) -> float:
 
 def transfer_metrics(case: str, returns: dict[str, np.ndarray],
                      advice: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+                     greedy: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
                      baseline: str = "none", control: str = "shuffled",
                      levels: Sequence[float] = PAPER_LEVELS, n_resamples: int = 1000,
                      seed: int = 0) -> list[Metric]:
@@ -240,6 +241,8 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
         Per-run episode returns of each condition, paired by run.
     advice : dict of str to (ndarray, ndarray) of shape (n_runs,), optional
         Advised steps and advised steps with an optimal advised best action, per run.
+    greedy : dict of str to (ndarray, ndarray) of shape (n_runs,), optional
+        Mean return and success rate of roll-outs of each run's final greedy policy.
     baseline, control : str
         The reference condition of the tests, and the control of the advice quality.
     levels : sequence of float
@@ -259,10 +262,11 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
         run-mean curve, so that areas are positive however negative the rewards),
         ``time_to_40`` ... (the SPEC 8 single-curve figure, 0 =
         never) and ``advice_quality`` (share of advised steps whose advised best action is
-        optimal). Intervals are bootstrap 95 % intervals over runs (BCa for means, percentile
-        for the curve figures); p-values are paired t-tests against the baseline for the
-        per-run means, paired bootstrap for the curve figures, and a paired t-test against
-        ``control`` for the advice quality.
+        optimal); with ``greedy``, ``final_greedy`` and ``final_greedy_success`` (the final
+        greedy policy's mean return and success rate). Intervals are bootstrap 95 % intervals
+        over runs (BCa for means, percentile for the curve figures); p-values are paired
+        t-tests against the baseline for the per-run means, paired bootstrap for the curve
+        figures, and a paired t-test against ``control`` for the advice quality.
     """
     base = returns[baseline]
     n_ep = base.shape[1]
@@ -309,6 +313,14 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
             rows.append(Metric(case, name, f"time_to_{int(round(lev * 100))}",
                                float(point[li]), float(0 if lo_q[li] > n_ep else lo_q[li]),
                                float(0 if hi_q[li] > n_ep else hi_q[li]), p))
+    for name, (g_ret, g_ok) in (greedy or {}).items():
+        for metric, values in (("final_greedy", g_ret), ("final_greedy_success", g_ok)):
+            base_v = (greedy[baseline][0] if metric == "final_greedy" else greedy[baseline][1]) \
+                if baseline in greedy else None
+            p = None if name == baseline or base_v is None else \
+                paired_difference(values, base_v).p_value
+            lo, hi = bootstrap_mean_ci(values, n_resamples, seed)
+            rows.append(Metric(case, name, metric, float(values.mean()), lo, hi, p))
     for name, (adv, good) in (advice or {}).items():
         if adv.sum() == 0:
             continue

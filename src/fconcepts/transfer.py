@@ -15,12 +15,24 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, N_PAR, P_HANDOVER
+from fconcepts._kernels.identification import (
+    HANDOVER_EXPLORE,
+    HANDOVER_OFF,
+    HANDOVER_SEED,
+    HANDOVER_UNTRIED,
+    IDENT_LOCALISE,
+    IDENT_NONE,
+    N_PAR,
+    P_ADVISE,
+    P_HANDOVER,
+)
 from fconcepts._kernels.learning import LEVEL_FLAT, LEVEL_PAPER, QUERY_GIVEN, QUERY_OWN
 from fconcepts.errors import require
 from fconcepts.worlds.base import FiniteWorld
 
 _LEVEL_MODES = {"hierarchy": LEVEL_PAPER, "flat": LEVEL_FLAT}
+HANDOVER_MODES = {"off": HANDOVER_OFF, "seed": HANDOVER_SEED, "explore": HANDOVER_EXPLORE,
+                  "untried": HANDOVER_UNTRIED}
 
 
 class _KernelTransfer(NamedTuple):
@@ -70,9 +82,17 @@ class TransferPolicy:
     identification : fconcepts.identification.Identification, optional
         A mapping-free way of identifying the advising concept or source state from the
         target's own experience (issue 7); None: the paper's lookup.
-    handover : bool
-        Seed Q(s) from the advised values when the advice of s ends (M reaches H); the
-        paper's "concepts only choose actions" when False.
+    handover : {"off", "seed", "explore", "untried"}
+        What happens to Q(s) when the advice of s ends (M reaches H): nothing (the paper's
+        "concepts only choose actions"); ``"seed"``: Q(s) takes the advised values (in the
+        source's units); ``"explore"``: the actions never tried in s take the best tried
+        value, so that the learner's own softmax tries them next; ``"untried"``: only the
+        untried actions take their advised values. ``True`` / ``False`` mean ``"seed"`` /
+        ``"off"``.
+    advise_visits : int, optional
+        Advise a state while its most-tried action has fewer than this many visits, instead
+        of the paper's H (the number of levels). Beyond H it needs an identification that
+        does not pick a level (``localisation``).
     """
 
     hierarchy: object
@@ -81,7 +101,8 @@ class TransferPolicy:
     query_points: tuple[np.ndarray, np.ndarray] | None = None
     init: str = "top"
     identification: object | None = None
-    handover: bool = False
+    handover: str | bool = "off"
+    advise_visits: int | None = None
 
     def __post_init__(self) -> None:
         arrays = self.hierarchy.to_arrays() if hasattr(self.hierarchy, "to_arrays") \
@@ -93,6 +114,17 @@ class TransferPolicy:
         require(self.tau is None or (np.isfinite(self.tau) and self.tau > 0),
                 f"transfer tau must be positive, got {self.tau}")
         require(len(arrays.level_offsets) >= 2, "the hierarchy has no level")
+        if isinstance(self.handover, bool):
+            object.__setattr__(self, "handover", "seed" if self.handover else "off")
+        require(self.handover in HANDOVER_MODES,
+                f"handover must be one of {sorted(HANDOVER_MODES)}, got {self.handover!r}")
+        if self.advise_visits is not None:
+            n, H = self.advise_visits, len(arrays.level_offsets) - 1
+            require(isinstance(n, (int, np.integer)) and n >= 1,
+                    f"advise_visits must be a positive integer, got {n!r}")
+            localise = getattr(self.identification, "mode", IDENT_NONE) == IDENT_LOCALISE
+            require(n <= H or localise, f"advise_visits {n} exceeds the hierarchy's {H} levels; "
+                    "only localisation can advise beyond them")
 
     @property
     def arrays(self):
@@ -150,7 +182,9 @@ def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
     ident = None if policy is None else policy.identification
     if ident is None:
         par = np.zeros(N_PAR)
-        par[P_HANDOVER] = float(policy is not None and policy.handover)
+        if policy is not None:
+            par[P_HANDOVER] = HANDOVER_MODES[policy.handover]
+            par[P_ADVISE] = policy.advise_visits or 0
         return (IDENT_NONE, par, 1, e2, e2, e1, np.zeros(1, np.int64), e1,
                 np.zeros(0, np.int64), e1, e2, e1)
     f = np.ascontiguousarray
@@ -164,7 +198,9 @@ def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
                f(ident.src_q, dtype=np.float64), f(ident.prior, dtype=np.float64))
     else:
         loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
-    return (int(ident.mode), ident.params(policy.handover), int(ident.sig_level), *sig, *loc)
+    par = ident.params(HANDOVER_MODES[policy.handover])
+    par[P_ADVISE] = policy.advise_visits or 0
+    return (int(ident.mode), par, int(ident.sig_level), *sig, *loc)
 
 
 def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,

@@ -24,8 +24,16 @@ P_EPS = 0  # localisation: prediction floor epsilon (soundness under noise / mod
 P_C0 = 1  # localisation: pseudo-count c0 of the emission estimate
 P_KAPPA = 2  # localisation: tempering exponent kappa of the emission
 P_NOISE = 3  # reward-signature: observation noise variance added to a concept's spread
-P_HANDOVER = 4  # 1 = seed Q(s) from the identified values when the advice ends
-N_PAR = 5
+P_HANDOVER = 4  # what happens to Q(s) when the advice of s ends: one of the HANDOVER_* codes
+P_ADVISE = 5  # advise while M < this many visits (0: H, the paper's schedule)
+P_SAMPLE = 6  # localisation: 1 = advise with one source state drawn from the posterior
+N_PAR = 7
+
+# hand-over modes (ident_par[P_HANDOVER]) when the advice of a state ends (M reaches H)
+HANDOVER_OFF = 0  # nothing: "the concepts only choose actions" (the paper)
+HANDOVER_SEED = 1  # Q(s) overwritten with the advised values
+HANDOVER_EXPLORE = 2  # untried actions of s raised to the best tried value (optimistic)
+HANDOVER_UNTRIED = 3  # untried actions of s set to their advised values
 
 REWARD_TOL = 1e-9  # rewards are matched exactly (the worlds' rewards are discrete)
 
@@ -112,6 +120,24 @@ def belief_values(b, src_q, out):
             continue
         for i in range(m):
             out[i] += bx * src_q[x, i]
+
+
+@nb.njit(cache=True)
+def belief_sample(b, src_q, out, u):
+    """``out = src_q[x]`` for the source state ``x`` drawn from the posterior ``b`` (which
+    sums to 1) by the uniform number ``u`` in [0, 1): posterior (Thompson) sampling."""
+    n = b.shape[0]
+    x = n - 1
+    acc = 0.0
+    for j in range(n):
+        acc += b[j]
+        if u < acc:
+            x = j
+            break
+    while b[x] <= 0.0 and x > 0:  # rounding left u beyond the total: the last state with mass
+        x -= 1
+    for i in range(out.shape[0]):
+        out[i] = src_q[x, i]
 
 
 @nb.njit(cache=True)

@@ -9,14 +9,20 @@ import numba as nb
 import numpy as np
 
 from fconcepts._kernels.identification import (
+    HANDOVER_EXPLORE,
+    HANDOVER_OFF,
+    HANDOVER_SEED,
     IDENT_LOCALISE,
     IDENT_NONE,
     IDENT_SIGNATURE,
+    P_ADVISE,
     P_C0,
     P_EPS,
     P_HANDOVER,
     P_KAPPA,
     P_NOISE,
+    P_SAMPLE,
+    belief_sample,
     belief_values,
     filter_start,
     filter_step,
@@ -111,13 +117,17 @@ def _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query
 @nb.njit(cache=True)
 def _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u, center_q, center_w,
             action_values, level_offsets, top, point_q, point_u, ident_mode, ident_par,
-            sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv):
+            sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv, u):
     """The values the advice of state ``s`` (visited ``M < H`` times) acts on: a row of
     ``action_values`` (the paper's lookup, or reward-signature's concept) or, localising, the
-    posterior mean of the source's values under the filter ``filt``, written into ``adv``.
-    ``s_w`` is read only by the diagnostic ``QUERY_GIVEN``."""
+    posterior mean of the source's values under the filter ``filt`` (with ``P_SAMPLE`` and
+    ``u >= 0``: the values of one source state drawn from it by the uniform ``u``), written
+    into ``adv``. ``s_w`` is read only by the diagnostic ``QUERY_GIVEN``."""
     if ident_mode == IDENT_LOCALISE:
-        belief_values(filt, src_q, adv)
+        if u >= 0.0:
+            belief_sample(filt, src_q, adv, u)
+        else:
+            belief_values(filt, src_q, adv)
         return adv
     if ident_mode == IDENT_SIGNATURE and M > 0:
         fh = signature_concept(s, C, rsum, rsq, level_offsets[sig_level - 1],
@@ -127,6 +137,38 @@ def _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q, query_u, cen
     fh = _advising_concept(s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u,
                            center_q, center_w, level_offsets, top, point_q, point_u)
     return action_values[fh]
+
+
+@nb.njit(cache=True)
+def _hand_over(mode, s, s_w, Q, U, C, H, level_mode, query_mode, query_q, query_u, center_q,
+               center_w, action_values, level_offsets, top, point_q, point_u, ident_mode,
+               ident_par, sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q,
+               adv):
+    """Rewrite ``Q(s)`` when the advice of ``s`` ends, by ``mode`` (a ``HANDOVER_*`` code).
+
+    ``HANDOVER_SEED``: every action takes its advised value. ``HANDOVER_UNTRIED``: only the
+    actions never tried in ``s`` do. ``HANDOVER_EXPLORE``: the untried actions take the best
+    value among the tried ones, so that the learner's own softmax tries them next (the
+    optimism a zero start gives under negative rewards, restored where advice made the tried
+    values positive).
+    """
+    m = Q.shape[1]
+    if mode == HANDOVER_EXPLORE:
+        best = -np.inf
+        for i in range(m):
+            if C[s, i] > 0 and Q[s, i] > best:
+                best = Q[s, i]
+        for i in range(m):
+            if C[s, i] == 0:
+                Q[s, i] = best
+        return
+    vals = _advice(s, s_w, Q, U, C, H, H - 1, level_mode, query_mode, query_q, query_u,
+                   center_q, center_w, action_values, level_offsets, top, point_q, point_u,
+                   ident_mode, ident_par, sig_level, sig_mean, sig_var, sig_logprior, rsum, rsq,
+                   filt, src_q, adv, -1.0)
+    for i in range(m):
+        if mode == HANDOVER_SEED or C[s, i] == 0:
+            Q[s, i] = vals[i]
 
 
 @nb.njit(cache=True)
@@ -183,7 +225,13 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     count_outcomes = out_outcome_count.shape[0] > 0
     localise = ident_mode == IDENT_LOCALISE
     signature = ident_mode == IDENT_SIGNATURE
-    handover = H > 0 and ident_par.shape[0] > P_HANDOVER and ident_par[P_HANDOVER] > 0.0
+    handover = HANDOVER_OFF
+    if H > 0 and ident_par.shape[0] > P_HANDOVER:
+        handover = int(ident_par[P_HANDOVER])
+    sample = localise and ident_par.shape[0] > P_SAMPLE and ident_par[P_SAMPLE] > 0.0
+    h_adv = H  # advise while M < h_adv
+    if H > 0 and ident_par.shape[0] > P_ADVISE and ident_par[P_ADVISE] > 0.0:
+        h_adv = int(ident_par[P_ADVISE])
     n_x = prior.shape[0]
     filt = np.empty(n_x)
     pred = np.empty(n_x)
@@ -212,7 +260,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                     M = C[s, i]
             if reuse and uniform(rng_state) < psi:
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
-            elif M < H:
+            elif M < h_adv:
                 if ident_mode == IDENT_NONE:  # the paper's lookup, called directly: hot path
                     vals = action_values[_advising_concept(
                         s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u, center_q,
@@ -221,11 +269,12 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                     vals = _advice(s, s_w, Q, U, C, H, M, level_mode, query_mode, query_q,
                                    query_u, center_q, center_w, action_values, level_offsets,
                                    top, point_q, point_u, ident_mode, ident_par, sig_level,
-                                   sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv)
+                                   sig_mean, sig_var, sig_logprior, rsum, rsq, filt, src_q, adv,
+                                   uniform(rng_state) if sample else -1.0)
                 a = _softmax_sample(vals, transfer_tau if transfer_tau > 0.0 else tau,
                                     rng_state, buf)
                 advised += 1
-                level = 1 if level_mode == LEVEL_FLAT else H - M
+                level = 1 if level_mode == LEVEL_FLAT else max(1, H - M)
                 out_level_advised[level] += 1
                 if score:
                     best = 0
@@ -267,13 +316,11 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
             if signature:
                 rsum[s, a] += r
                 rsq[s, a] += r * r
-            if handover and M < H and n == H:  # the advice ends: seed Q(s) from it
-                vals = _advice(s, s_w, Q, U, C, H, H - 1, level_mode, query_mode, query_q,
-                               query_u, center_q, center_w, action_values, level_offsets, top,
-                               point_q, point_u, ident_mode, ident_par, sig_level, sig_mean,
-                               sig_var, sig_logprior, rsum, rsq, filt, src_q, adv)
-                for i in range(m):
-                    Q[s, i] = vals[i]
+            if handover != HANDOVER_OFF and M < h_adv and n == h_adv:  # the advice of s ends
+                _hand_over(handover, s, s_w, Q, U, C, H, level_mode, query_mode, query_q,
+                           query_u, center_q, center_w, action_values, level_offsets, top,
+                           point_q, point_u, ident_mode, ident_par, sig_level, sig_mean,
+                           sig_var, sig_logprior, rsum, rsq, filt, src_q, adv)
             if localise and not terminal[k]:
                 filter_step(filt, a, r, s2, m, mod_off, mod_p, mod_next, mod_r, prior, belief,
                             belief_tot, ident_par[P_C0], ident_par[P_KAPPA], ident_par[P_EPS],
