@@ -13,12 +13,18 @@ from fconcepts._kernels.identification import (
 )
 from fconcepts.conditions import CONDITIONS, CaseContext
 from fconcepts.experiments import ProtocolConfig, case_context, make_case, seeds, train_source
-from fconcepts.identification import SourceModel, concept_norms, localisation
+from fconcepts.identification import (
+    SourceModel,
+    abstract_model,
+    concept_norms,
+    localisation,
+    model_matching,
+)
 from fconcepts.learning import QLearner
 from fconcepts.transfer import kernel_arrays
 
 NEW = ("scaled-advice", "scaled-handover", "reward-signature", "localisation",
-       "localisation-handover", "localisation-explore", "localisation-short",
+       "localisation-handover", "localisation-explore", "localisation-short", "model-matching",
        "posterior-sampling")
 
 
@@ -117,6 +123,34 @@ def test_signature_picks_the_concept_whose_rewards_match():
     assert signature_concept(0, C, rsum, rsq, 0, 3, mean, var, logprior, 1.0) == 2
 
 
+class _Concepts:
+    """A hierarchy stand-in: one level of concepts covering the given source states."""
+
+    def __init__(self, *groups):
+        from types import SimpleNamespace
+        self.levels = [SimpleNamespace(concepts=[SimpleNamespace(states=np.array(g))
+                                                 for g in groups])]
+        self.n_levels = 1
+
+
+def test_abstract_model_pools_the_concepts_outcomes():
+    """Source: 0 -> 1 (r -1, 3 times), 1 -> 2 (r -1, once), 2 -> end (r 10, twice); state 3
+    never acted. Concepts {0, 1} and {2}: concept 0 goes to itself 3/4 and to concept 1 1/4;
+    concept 1 ends with 10; state 3 is an abstract state of its own (index 2)."""
+    model = SourceModel.from_log([0, 1, 2], [0, 0, 0], [1, 2, -1], [-1.0, -1.0, 10.0],
+                                 [3, 1, 2], 4, 1)
+    abs_model, label = abstract_model(_Concepts([0, 1], [2]), model)
+    np.testing.assert_array_equal(label, [0, 0, 1, 2])
+    np.testing.assert_array_equal(abs_model.off, [0, 2, 3, 3])
+    np.testing.assert_allclose(abs_model.p, [0.75, 0.25, 1.0])
+    np.testing.assert_array_equal(abs_model.next, [0, 1, -1])
+    np.testing.assert_array_equal(abs_model.visits, [[4], [2], [0]])
+    Q = np.array([[1.0], [3.0], [10.0], [7.0]])
+    mm = model_matching(_Concepts([0, 1], [2]), model, Q)
+    np.testing.assert_allclose(mm.src_q, [[2.0], [10.0], [7.0]])  # mean Q of the members
+    np.testing.assert_allclose(mm.prior, [2 / 3, 1 / 3, 0.0])  # states covered, if tried
+
+
 def test_concept_norms_are_mean_source_norms(grid):
     _, ctx, _ = grid
     L = concept_norms(ctx.hierarchy, ctx.source_Q)
@@ -153,6 +187,7 @@ class _SourceOnly:
 
 def test_mapping_free_conditions_only_read_the_sources_own_knowledge(grid):
     cfg, ctx, run_seeds = grid
+    n_abstract = abstract_model(ctx.hierarchy, ctx.source_model)[0].n_states
     for cond in CONDITIONS.values():
         if cond.uses_mapping:
             continue
@@ -161,8 +196,10 @@ def test_mapping_free_conditions_only_read_the_sources_own_knowledge(grid):
         t = kernel_arrays(setup.transfer, ctx.world, ctx.world.n_actions)
         assert t.query_q.size == 0 and t.query_u.size == 0, cond.name
         if t.ident_mode:
-            n_x = ctx.source_model.n_states  # the source's own ids, its model's rows
-            assert t.prior.size in (0, n_x) and t.src_q.shape[0] in (0, n_x)
+            # rows: the source's own ids (its model's), or model-matching's abstract states
+            n_x = t.prior.size
+            assert n_x in (0, ctx.source_model.n_states, n_abstract), cond.name
+            assert t.src_q.shape[0] == n_x
             assert t.mod_off.size in (1, n_x * ctx.world.n_actions + 1)
     assert all(not CONDITIONS[n].uses_mapping for n in NEW)
 

@@ -186,6 +186,13 @@ def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False):
     return RunSetup(_unit_top(ctx), p)
 
 
+def _model_matching(ctx, seed):
+    mm = _cached(ctx, "model-matching", lambda: ident.model_matching(
+        ctx.hierarchy, _model(ctx), ctx.source_Q, level=1))
+    return RunSetup(_unit_top(ctx), TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau,
+                                                   identification=mm))
+
+
 IDENTIFICATION = (
     Condition("scaled-advice", "the paper's lookup, advising with action_values in the "
               "source's units (times the mean L of the states a concept covers)", False,
@@ -209,6 +216,9 @@ IDENTIFICATION = (
     Condition("posterior-sampling", "localisation, advising with the source values of one "
               "source state drawn from the posterior at each advised step (Thompson sampling)",
               False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
+    Condition("model-matching", "localisation's filter over the abstract model of the "
+              "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
+              "states; advice = the believed concepts' mean source Q", False, _model_matching),
     Condition("scaled-handover", "scaled-advice, and Q(s) seeded with the advised values "
               "when the advice of s ends", False,
               lambda ctx, seed: _scaled_advice(ctx, seed, handover="seed")),

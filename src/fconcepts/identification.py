@@ -197,18 +197,66 @@ def signature_identification(hierarchy, model: SourceModel, level: int = 1,
 
 
 def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
-                 c0: float = 1000.0, kappa: float = 1.0, sample: bool = False) -> Identification:
+                 c0: float = 1000.0, kappa: float = 1.0, sample: bool = False,
+                 prior: np.ndarray | None = None) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
     (source units). ``eps`` mixes the prior into every prediction; ``kappa`` tempers the
-    emission. The prior is uniform over the states the source tried. ``sample``: act on the
+    emission. The prior is uniform over the states the source tried (or ``prior``, one
+    weight per model state, normalised here). ``sample``: act on the
     values of one source state drawn from the posterior at each advised step instead of the
     posterior mean (posterior / Thompson sampling)."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
     Q = np.ascontiguousarray(source_Q, dtype=np.float64)
     require(Q.shape == (model.n_states, model.n_actions), "source_Q must match the model")
-    tried = model.visits.sum(axis=1) > 0
-    prior = tried / max(int(tried.sum()), 1)
+    if prior is None:
+        tried = model.visits.sum(axis=1) > 0
+        prior = tried / max(int(tried.sum()), 1)
+    else:
+        prior = np.asarray(prior, np.float64)
+        require(prior.shape == (model.n_states,) and bool(np.all(prior >= 0))
+                and prior.sum() > 0, "prior must hold one non-negative weight per model state")
+        prior = prior / prior.sum()
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
                           model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample))
+
+
+def abstract_model(hierarchy, model: SourceModel, level: int = 1) -> tuple[SourceModel,
+                                                                          np.ndarray]:
+    """The source's empirical model lumped onto the concepts of ``level``: abstract state
+    ``c`` is a concept (its states' outcomes pooled, weighted by the source's visits), and
+    every source state no concept covers (not a functional point) stays a state of its own.
+    Returns the model and the map source state -> abstract state."""
+    require(1 <= level <= hierarchy.n_levels, f"level must lie in 1..{hierarchy.n_levels}")
+    concepts = hierarchy.levels[level - 1].concepts
+    label = np.full(model.n_states, -1, np.int64)
+    for i, c in enumerate(concepts):
+        label[np.asarray(c.states, np.int64)] = i
+    loose = np.flatnonzero(label < 0)
+    label[loose] = len(concepts) + np.arange(loose.size)
+    n_abs = len(concepts) + loose.size
+    m = model.n_actions
+    row = np.repeat(np.arange(model.n_states * m), np.diff(model.off))
+    count = model.p * model.visits.reshape(-1)[row]
+    x2 = np.where(model.next >= 0, label[np.maximum(model.next, 0)], -1)
+    return SourceModel.from_log(label[row // m], row % m, x2, model.r, count, n_abs,
+                                m), label
+
+
+def model_matching(hierarchy, model: SourceModel, source_Q: np.ndarray, level: int = 1,
+                   **kw) -> Identification:
+    """model-matching: the localisation filter over the abstract model of the concepts of
+    ``level`` (:func:`abstract_model`): the target matches its transitions and rewards with
+    the concepts' pooled dynamics (in the spirit of bisimulation) instead of the source's
+    single states, and acts on the mean source Q of the states of the concepts it believes
+    in. The prior weighs each concept by the states it covers; ``kw`` go to
+    :func:`localisation`."""
+    abs_model, label = abstract_model(hierarchy, model, level)
+    Q = np.asarray(source_Q, np.float64)
+    size = np.bincount(label, minlength=abs_model.n_states).astype(float)
+    q_abs = np.zeros((abs_model.n_states, Q.shape[1]))
+    np.add.at(q_abs, label, Q)
+    q_abs /= np.maximum(size, 1.0)[:, None]
+    tried = abs_model.visits.sum(axis=1) > 0
+    return localisation(abs_model, q_abs, prior=size * tried, **kw)
