@@ -55,3 +55,12 @@ def test_paired_difference_by_hand():
     assert (r.low, r.high) == pytest.approx((1.75 - half, 1.75 + half))
     assert r.p_value == pytest.approx(stats.ttest_rel(a, b).pvalue)
     assert r.n == 4
+
+
+def test_every_condition_gets_its_own_colour():
+    from fconcepts.conditions import CONDITIONS
+    from fconcepts.plots import condition_colours
+
+    colours = condition_colours(CONDITIONS)
+    assert colours["none"] == "tab:gray" and colours["hierarchy"] == "tab:blue"
+    assert len(set(colours.values())) == len(CONDITIONS)

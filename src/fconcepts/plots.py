@@ -15,6 +15,23 @@ import numpy as np  # noqa: E402
 from fconcepts.metrics import mean_band  # noqa: E402
 
 _COLOURS = {"none": "tab:gray", "hierarchy": "tab:blue"}
+# colours for the other conditions, in order: tab10 without the reserved ones, then the light
+# halves of tab20, so that up to 16 conditions get distinct colours
+_PALETTE = ("tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
+            "tab:olive", "tab:cyan", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
+            "#c49c94", "#f7b6d2", "#dbdb8d")
+
+
+def condition_colours(names) -> dict[str, str]:
+    """A distinct colour per condition name (``none`` grey and ``hierarchy`` blue always)."""
+    out, k = {}, 0
+    for name in names:
+        if name in _COLOURS:
+            out[name] = _COLOURS[name]
+        else:
+            out[name] = _PALETTE[k % len(_PALETTE)]
+            k += 1
+    return out
 
 
 def plot_curves(curves: dict[str, np.ndarray], ax=None, first: int | None = None,
@@ -34,11 +51,12 @@ def plot_curves(curves: dict[str, np.ndarray], ax=None, first: int | None = None
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 4))
-    for i, (name, x) in enumerate(curves.items()):
+    colours = condition_colours(curves)
+    for name, x in curves.items():
         mean, lo, hi = mean_band(x)
         n = len(mean) if first is None else min(first, len(mean))
         ep = np.arange(1, n + 1)
-        colour = _COLOURS.get(name, f"C{i}")
+        colour = colours[name]
         ax.plot(ep, mean[:n], color=colour, lw=1.4, label=f"{name} ({x.shape[0]} runs)")
         ax.fill_between(ep, lo[:n], hi[:n], color=colour, alpha=0.25, lw=0)
     ax.set_xlabel("episode")
