@@ -290,13 +290,16 @@ class QLearner:
 def learn(world: FiniteWorld, n_episodes: int, *, percept: np.ndarray | None = None,
           config: LearnerConfig | None = None, seed: SeedLike = None,
           transfer: TransferPolicy | None = None,
-          q_init: np.ndarray | None = None) -> LearningResult:
+          q_init: np.ndarray | None = None, record_outcomes: bool = False) -> LearningResult:
     """Learn ``n_episodes`` from scratch on ``world``: a one-call form of :class:`QLearner`.
 
     With ``transfer`` and no ``q_init``, Q starts from the transfer policy's initial values
-    (SPEC 7 step 2: the top concept's action_values).
+    (SPEC 7 step 2: the top concept's action_values). ``record_outcomes`` counts every
+    outcome drawn (``outcome_counts``: the agent's own experience, from which
+    :meth:`fconcepts.identification.SourceModel.from_outcome_counts` builds its model).
     """
     if q_init is None and transfer is not None:
         q_init = transfer.initial_q()
     agent = QLearner(world, percept, config or LearnerConfig(), q_init)
-    return agent.learn(n_episodes, seed=seed, transfer=transfer)
+    return agent.learn(n_episodes, seed=seed, transfer=transfer,
+                       record_outcomes=record_outcomes)
