@@ -55,38 +55,55 @@ def _python_rate(world, n_episodes: int) -> tuple[float, int]:
     return lengths.sum() / dt, int(lengths.sum())
 
 
+# conditions timed on the taxi protocol: the baseline, the paper's lookup, and the
+# identification filter (which runs on every step of an episode)
+TIMED_CONDITIONS = ("none", "hierarchy", "localisation", "localisation-short")
+
+
 def _transfer_rates(quick: bool) -> list[dict]:
-    """Target steps per second on the paper's taxi protocol, without and with transfer."""
-    from fconcepts.experiments import ProtocolConfig, case_context, make_case, train_source
+    """Target steps per second on the paper's taxi protocol, per condition, and the ratio to
+    ``none`` measured in the same call."""
+    from fconcepts.conditions import CONDITIONS
+    from fconcepts.experiments import (
+        ProtocolConfig,
+        case_context,
+        make_case,
+        seeds,
+        train_source,
+    )
 
     cfg = ProtocolConfig(case="taxi")
     world, perceptions = make_case(cfg)
     source = train_source(cfg, world, perceptions)
-    policy = case_context(cfg, world, perceptions, source).policy()
+    ctx = case_context(cfg, world, perceptions, source)
     target = perceptions["target"].percept
     runs, episodes = (5, 500) if quick else (40, 500)
+    run_seeds = seeds(cfg.with_(runs=runs))[1]
     rates = {}
-    for name, tp in (("none", None), ("hierarchy", policy)):
-        QLearner(world, target, cfg.learner).learn(1, seed=0, transfer=tp)  # compile apart
+    for name in TIMED_CONDITIONS:
+        setup = CONDITIONS[name].setup(ctx, run_seeds[0])
+        QLearner(world, target, cfg.learner, q_init=setup.q_init).learn(
+            1, seed=0, transfer=setup.transfer)  # compile apart
         steps, seconds = 0, 0.0
         for k in range(runs):
-            q0 = None if tp is None else tp.initial_q()
-            agent = QLearner(world, target, cfg.learner, q_init=q0)
+            setup = CONDITIONS[name].setup(ctx, run_seeds[k])
+            agent = QLearner(world, target, cfg.learner, q_init=setup.q_init)
             t0 = time.perf_counter()
-            agent.learn(episodes, seed=k, transfer=tp)
+            agent.learn(episodes, seed=run_seeds[k], transfer=setup.transfer)
             seconds += time.perf_counter() - t0
             steps += agent.steps_done
         rates[name] = (steps / seconds, steps)
     params = {"world": "taxi", "runs": runs, "episodes": episodes,
-              "levels": source.hierarchy.n_levels}
-    return [
-        {"name": "target.steps_per_s.none", "value": rates["none"][0], "unit": "steps/s",
-         "params": {**params, "steps": rates["none"][1]}},
-        {"name": "target.steps_per_s.hierarchy", "value": rates["hierarchy"][0],
-         "unit": "steps/s", "params": {**params, "steps": rates["hierarchy"][1]}},
-        {"name": "target.transfer_over_none_speed", "value": rates["hierarchy"][0] /
-         rates["none"][0], "unit": "ratio", "params": params},
-    ]
+              "levels": source.hierarchy.n_levels, "source_states": source.model.n_states}
+    out = []
+    for name, (rate, steps) in rates.items():
+        out.append({"name": f"target.steps_per_s.{name}", "value": rate, "unit": "steps/s",
+                    "params": {**params, "steps": steps}})
+    for name in TIMED_CONDITIONS[1:]:
+        out.append({"name": f"target.{name}_over_none_speed",
+                    "value": rates[name][0] / rates["none"][0], "unit": "ratio",
+                    "params": params})
+    return out
 
 
 def run(quick: bool = False) -> list[dict]:
