@@ -198,6 +198,26 @@ def test_advise_visits_shortens_the_advice():
     assert res.advised[0] == 1 and res.C[0, 2] >= 1
 
 
+def test_fading_advice_is_taken_with_probability_one_minus_m_over_n():
+    """One state, two actions that end the episode with reward 0 (so Q stays 0 and the own
+    softmax is uniform); both levels (H = 2) advise action 0. Without fade: M = 0 and M = 1 are
+    advised, 2 advised steps in every run. With fade, M = 1 is advised with probability 1/2.
+    From C = [1, 0]: advised 1/2 (then M = 2), own action 0 1/4 (M = 2), own action 1 1/4
+    (C = [1, 1], still M = 1); from C = [1, 1]: advised 1/2, else any own action ends it. So
+    P(2 advised steps) = 1/2 + 1/4 x 1/2 = 5/8, else 1: mean 13/8, sd 0.48."""
+    world = FiniteWorld.from_outcomes([[[(1.0, 0, 0.0, True)], [(1.0, 0, 0.0, True)]]], [1.0])
+    av = np.array([[1.0, 0.0], [1.0, 0.0]])
+    arrays = Arrays(av, np.zeros((2, 2)), av, np.array([0, 1, 2]), 1)
+    counts = {}
+    for fade in (False, True):
+        policy = TransferPolicy(arrays, tau=1e-3, fade=fade)
+        counts[fade] = np.array([QLearner(world).learn(12, seed=k, transfer=policy).advised.sum()
+                                 for k in range(3000)])
+    assert np.all(counts[False] == 2)
+    assert set(np.unique(counts[True])) == {1, 2}
+    assert counts[True].mean() == pytest.approx(13 / 8, abs=0.035)  # 4 standard errors
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"handover": "sometimes"}, "handover must be one of"),
     ({"advise_visits": 0}, "advise_visits must be a positive integer"),

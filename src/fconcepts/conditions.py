@@ -178,11 +178,11 @@ def _reward_signature(ctx, seed, handover="off"):
 SHORT_ADVICE = 5
 
 
-def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False):
+def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False):
     key = "localisation-sample" if sample else "localisation"
     loc = _cached(ctx, key, lambda: ident.localisation(_model(ctx), ctx.source_Q, sample=sample))
     p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
-                       handover=handover, advise_visits=advise_visits)
+                       handover=handover, advise_visits=advise_visits, fade=fade)
     return RunSetup(_unit_top(ctx), p)
 
 

@@ -24,6 +24,7 @@ from fconcepts._kernels.identification import (
     IDENT_NONE,
     N_PAR,
     P_ADVISE,
+    P_FADE,
     P_HANDOVER,
 )
 from fconcepts._kernels.learning import LEVEL_FLAT, LEVEL_PAPER, QUERY_GIVEN, QUERY_OWN
@@ -93,6 +94,10 @@ class TransferPolicy:
         Advise a state while its most-tried action has fewer than this many visits, instead
         of the paper's H (the number of levels). Beyond H it needs an identification that
         does not pick a level (``localisation``).
+    fade : bool
+        Take the advice of a state visited M times only with probability ``1 - M / n`` (n the
+        advice length), else the learner's own softmax: the advice fades out with the visits
+        instead of stopping at once, so that the target's own exploration starts at once.
     """
 
     hierarchy: object
@@ -103,6 +108,7 @@ class TransferPolicy:
     identification: object | None = None
     handover: str | bool = "off"
     advise_visits: int | None = None
+    fade: bool = False
 
     def __post_init__(self) -> None:
         arrays = self.hierarchy.to_arrays() if hasattr(self.hierarchy, "to_arrays") \
@@ -185,6 +191,7 @@ def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
         if policy is not None:
             par[P_HANDOVER] = HANDOVER_MODES[policy.handover]
             par[P_ADVISE] = policy.advise_visits or 0
+            par[P_FADE] = float(policy.fade)
         return (IDENT_NONE, par, 1, e2, e2, e1, np.zeros(1, np.int64), e1,
                 np.zeros(0, np.int64), e1, e2, e1)
     f = np.ascontiguousarray
@@ -200,6 +207,7 @@ def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
         loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
     par = ident.params(HANDOVER_MODES[policy.handover])
     par[P_ADVISE] = policy.advise_visits or 0
+    par[P_FADE] = float(policy.fade)
     return (int(ident.mode), par, int(ident.sig_level), *sig, *loc)
 
 

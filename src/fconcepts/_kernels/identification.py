@@ -27,7 +27,8 @@ P_NOISE = 3  # reward-signature: observation noise variance added to a concept's
 P_HANDOVER = 4  # what happens to Q(s) when the advice of s ends: one of the HANDOVER_* codes
 P_ADVISE = 5  # advise while M < this many visits (0: H, the paper's schedule)
 P_SAMPLE = 6  # localisation: 1 = advise with one source state drawn from the posterior
-N_PAR = 7
+P_FADE = 7  # 1 = take the advice with probability 1 - M / (advice length), else own softmax
+N_PAR = 8
 
 # hand-over modes (ident_par[P_HANDOVER]) when the advice of a state ends (M reaches H)
 HANDOVER_OFF = 0  # nothing: "the concepts only choose actions" (the paper)

@@ -18,6 +18,7 @@ from fconcepts._kernels.identification import (
     P_ADVISE,
     P_C0,
     P_EPS,
+    P_FADE,
     P_HANDOVER,
     P_KAPPA,
     P_NOISE,
@@ -229,6 +230,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     if H > 0 and ident_par.shape[0] > P_HANDOVER:
         handover = int(ident_par[P_HANDOVER])
     sample = localise and ident_par.shape[0] > P_SAMPLE and ident_par[P_SAMPLE] > 0.0
+    fade = H > 0 and ident_par.shape[0] > P_FADE and ident_par[P_FADE] > 0.0
     h_adv = H  # advise while M < h_adv
     if H > 0 and ident_par.shape[0] > P_ADVISE and ident_par[P_ADVISE] > 0.0:
         h_adv = int(ident_par[P_ADVISE])
@@ -260,7 +262,7 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                     M = C[s, i]
             if reuse and uniform(rng_state) < psi:
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
-            elif M < h_adv:
+            elif M < h_adv and (not fade or uniform(rng_state) * h_adv >= M):
                 if ident_mode == IDENT_NONE:  # the paper's lookup, called directly: hot path
                     vals = action_values[_advising_concept(
                         s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u, center_q,
