@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fconcepts._kernels.identification import (
+    belief_confidence,
     belief_sample,
     filter_start,
     filter_step,
@@ -103,6 +104,13 @@ def test_posterior_sampling_draws_by_the_cumulative_posterior(u, x):
     out = np.empty(2)
     belief_sample(b, src_q, out, u)
     np.testing.assert_array_equal(out, src_q[x])
+
+
+def test_gate_confidence_is_the_largest_mass_on_one_greedy_action():
+    b = np.array([0.2, 0.5, 0.0, 0.3])
+    src_best = np.array([1, 0, 1, 1])  # x = 0, 2, 3 prefer action 1; x = 1 action 0
+    assert belief_confidence(b, src_best, np.empty(3)) == pytest.approx(0.5)
+    assert belief_confidence(b, np.array([2, 2, 0, 2]), np.empty(3)) == pytest.approx(1.0)
 
 
 def test_posterior_sampling_never_draws_a_state_without_mass():
@@ -208,6 +216,8 @@ def test_localisation_needs_the_model_and_checks_parameters(grid):
     _, ctx, _ = grid
     with pytest.raises(Exception, match="eps"):
         localisation(ctx.source_model, ctx.source_Q, eps=0.0)
+    with pytest.raises(Exception, match="gate must lie in"):
+        localisation(ctx.source_model, ctx.source_Q, gate=1.5)
     bare = CaseContext(ctx.world, ctx.hierarchy, ctx.source_Q, ctx.source_U,
                        ctx.source_percept, ctx.target_percept)
     with pytest.raises(Exception, match="empirical model"):

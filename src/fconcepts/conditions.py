@@ -178,9 +178,11 @@ def _reward_signature(ctx, seed, handover="off"):
 SHORT_ADVICE = 5
 
 
-def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False):
-    key = "localisation-sample" if sample else "localisation"
-    loc = _cached(ctx, key, lambda: ident.localisation(_model(ctx), ctx.source_Q, sample=sample))
+def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
+                  gate=0.0):
+    key = f"localisation-{sample}-{gate}"
+    loc = _cached(ctx, key, lambda: ident.localisation(_model(ctx), ctx.source_Q, sample=sample,
+                                                       gate=gate))
     p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
                        handover=handover, advise_visits=advise_visits, fade=fade)
     return RunSetup(_unit_top(ctx), p)

@@ -32,6 +32,7 @@ from fconcepts._kernels.identification import (
     N_PAR,
     P_C0,
     P_EPS,
+    P_GATE,
     P_HANDOVER,
     P_KAPPA,
     P_NOISE,
@@ -170,6 +171,7 @@ class Identification:
     src_q: np.ndarray | None = None
     prior: np.ndarray | None = None
     sample: bool = False
+    gate: float = 0.0
 
     def params(self, handover: int = 0) -> np.ndarray:
         """The float parameter vector ``ident_par`` of the kernel (``handover``: a
@@ -179,6 +181,7 @@ class Identification:
         par[P_NOISE] = self.noise_var
         par[P_HANDOVER] = float(int(handover))
         par[P_SAMPLE] = float(self.sample)
+        par[P_GATE] = float(self.gate)
         return par
 
     @property
@@ -198,7 +201,7 @@ def signature_identification(hierarchy, model: SourceModel, level: int = 1,
 
 def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                  c0: float = 1000.0, kappa: float = 1.0, sample: bool = False,
-                 prior: np.ndarray | None = None) -> Identification:
+                 prior: np.ndarray | None = None, gate: float = 0.0) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
@@ -206,8 +209,11 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     emission. The prior is uniform over the states the source tried (or ``prior``, one
     weight per model state, normalised here). ``sample``: act on the
     values of one source state drawn from the posterior at each advised step instead of the
-    posterior mean (posterior / Thompson sampling)."""
+    posterior mean (posterior / Thompson sampling). ``gate`` in [0, 1]: advise only when the
+    posterior puts at least this mass on one action being the source's greedy one (0: always);
+    otherwise the learner's own softmax chooses."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
+    require(0.0 <= gate <= 1.0, f"gate must lie in [0, 1], got {gate}")
     Q = np.ascontiguousarray(source_Q, dtype=np.float64)
     require(Q.shape == (model.n_states, model.n_actions), "source_Q must match the model")
     if prior is None:
@@ -219,7 +225,8 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                 and prior.sum() > 0, "prior must hold one non-negative weight per model state")
         prior = prior / prior.sum()
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
-                          model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample))
+                          model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
+                          gate=float(gate))
 
 
 def abstract_model(hierarchy, model: SourceModel, level: int = 1) -> tuple[SourceModel,

@@ -28,7 +28,8 @@ P_HANDOVER = 4  # what happens to Q(s) when the advice of s ends: one of the HAN
 P_ADVISE = 5  # advise while M < this many visits (0: H, the paper's schedule)
 P_SAMPLE = 6  # localisation: 1 = advise with one source state drawn from the posterior
 P_FADE = 7  # 1 = take the advice with probability 1 - M / (advice length), else own softmax
-N_PAR = 8
+P_GATE = 8  # localisation: advise only when the posterior puts this much mass on one best action
+N_PAR = 9
 
 # hand-over modes (ident_par[P_HANDOVER]) when the advice of a state ends (M reaches H)
 HANDOVER_OFF = 0  # nothing: "the concepts only choose actions" (the paper)
@@ -121,6 +122,22 @@ def belief_values(b, src_q, out):
             continue
         for i in range(m):
             out[i] += bx * src_q[x, i]
+
+
+@nb.njit(cache=True)
+def belief_confidence(b, src_best, buf):
+    """The largest posterior mass on one action being the source's greedy action:
+    ``max_a sum_x b[x] [src_best[x] = a]`` (``buf``: scratch of the number of actions)."""
+    for i in range(buf.shape[0]):
+        buf[i] = 0.0
+    for x in range(b.shape[0]):
+        if b[x] > 0.0:
+            buf[src_best[x]] += b[x]
+    best = 0.0
+    for i in range(buf.shape[0]):
+        if buf[i] > best:
+            best = buf[i]
+    return best
 
 
 @nb.njit(cache=True)

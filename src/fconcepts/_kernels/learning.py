@@ -19,10 +19,12 @@ from fconcepts._kernels.identification import (
     P_C0,
     P_EPS,
     P_FADE,
+    P_GATE,
     P_HANDOVER,
     P_KAPPA,
     P_NOISE,
     P_SAMPLE,
+    belief_confidence,
     belief_sample,
     belief_values,
     filter_start,
@@ -231,6 +233,15 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
         handover = int(ident_par[P_HANDOVER])
     sample = localise and ident_par.shape[0] > P_SAMPLE and ident_par[P_SAMPLE] > 0.0
     fade = H > 0 and ident_par.shape[0] > P_FADE and ident_par[P_FADE] > 0.0
+    gate = 0.0
+    if localise and ident_par.shape[0] > P_GATE:
+        gate = ident_par[P_GATE]
+    # the source's greedy action per source state, for the gate
+    src_best = np.zeros(prior.shape[0] if gate > 0.0 else 0, np.int64)
+    for x in range(src_best.shape[0]):
+        for i in range(1, m):
+            if src_q[x, i] > src_q[x, src_best[x]]:
+                src_best[x] = i
     h_adv = H  # advise while M < h_adv
     if H > 0 and ident_par.shape[0] > P_ADVISE and ident_par[P_ADVISE] > 0.0:
         h_adv = int(ident_par[P_ADVISE])
@@ -262,7 +273,8 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
                     M = C[s, i]
             if reuse and uniform(rng_state) < psi:
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
-            elif M < h_adv and (not fade or uniform(rng_state) * h_adv >= M):
+            elif M < h_adv and (not fade or uniform(rng_state) * h_adv >= M) and (
+                    gate <= 0.0 or belief_confidence(filt, src_best, buf) >= gate):
                 if ident_mode == IDENT_NONE:  # the paper's lookup, called directly: hot path
                     vals = action_values[_advising_concept(
                         s, s_w, Q, U, H, M, level_mode, query_mode, query_q, query_u, center_q,
