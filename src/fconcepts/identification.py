@@ -33,7 +33,6 @@ from fconcepts._kernels.identification import (
     P_C0,
     P_EPS,
     P_GATE,
-    P_HANDOVER,
     P_KAPPA,
     P_NOISE,
     P_SAMPLE,
@@ -173,13 +172,12 @@ class Identification:
     sample: bool = False
     gate: float = 0.0
 
-    def params(self, handover: int = 0) -> np.ndarray:
-        """The float parameter vector ``ident_par`` of the kernel (``handover``: a
-        ``HANDOVER_*`` code of :mod:`fconcepts._kernels.identification`)."""
+    def params(self) -> np.ndarray:
+        """The float parameter vector ``ident_par`` of the kernel, with this identification's
+        entries (the transfer policy adds its schedule's)."""
         par = np.zeros(N_PAR)
         par[P_EPS], par[P_C0], par[P_KAPPA] = self.eps, self.c0, self.kappa
         par[P_NOISE] = self.noise_var
-        par[P_HANDOVER] = float(int(handover))
         par[P_SAMPLE] = float(self.sample)
         par[P_GATE] = float(self.gate)
         return par

@@ -182,6 +182,15 @@ class PolicyReuse:
         require(0.0 <= self.upsilon <= 1.0, f"upsilon must lie in [0, 1], got {self.upsilon}")
 
 
+def _schedule_params(policy: TransferPolicy, par: np.ndarray) -> np.ndarray:
+    """Write the policy's schedule options (hand-over, advice length, fading) into the
+    kernel's parameter vector ``par``, in place; returns it."""
+    par[P_HANDOVER] = HANDOVER_MODES[policy.handover]
+    par[P_ADVISE] = policy.advise_visits or 0
+    par[P_FADE] = float(policy.fade)
+    return par
+
+
 def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
     """The identification inputs of the kernel (empty when off)."""
     e1, e2 = np.zeros(0), np.zeros((0, n_actions))
@@ -189,9 +198,7 @@ def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
     if ident is None:
         par = np.zeros(N_PAR)
         if policy is not None:
-            par[P_HANDOVER] = HANDOVER_MODES[policy.handover]
-            par[P_ADVISE] = policy.advise_visits or 0
-            par[P_FADE] = float(policy.fade)
+            _schedule_params(policy, par)
         return (IDENT_NONE, par, 1, e2, e2, e1, np.zeros(1, np.int64), e1,
                 np.zeros(0, np.int64), e1, e2, e1)
     f = np.ascontiguousarray
@@ -205,9 +212,7 @@ def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
                f(ident.src_q, dtype=np.float64), f(ident.prior, dtype=np.float64))
     else:
         loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
-    par = ident.params(HANDOVER_MODES[policy.handover])
-    par[P_ADVISE] = policy.advise_visits or 0
-    par[P_FADE] = float(policy.fade)
+    par = _schedule_params(policy, ident.params())
     return (int(ident.mode), par, int(ident.sig_level), *sig, *loc)
 
 

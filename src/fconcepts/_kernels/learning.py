@@ -216,7 +216,12 @@ def run_episodes(offsets, prob, next_state, reward, terminal, start_cdf, percept
     advises with the posterior mean of ``src_q`` (X, m). ``ident_par``
     holds the floats indexed by ``P_*``. ``out_outcome_count`` (n_outcomes,), if it has
     entries, counts every outcome drawn (the source's own experience, to build its model).
-    Per-level counters are indexed by ``H - M`` for the identification modes.
+    Per-level counters are indexed by ``H - M`` (at least 1) for the identification modes.
+    Schedule options in ``ident_par`` (any mode): ``P_ADVISE`` advises while ``M <`` that many
+    visits instead of ``H``; ``P_FADE`` takes the advice only with probability ``1 - M / n``;
+    ``P_HANDOVER`` rewrites ``Q(s)`` when the advice of ``s`` ends (:func:`_hand_over`); for
+    localisation, ``P_SAMPLE`` acts on one source state drawn from the filter and ``P_GATE``
+    advises only when the filter is that confident of one greedy action.
     """
     m = Q.shape[1]
     score = optimal.shape[0] > 0
