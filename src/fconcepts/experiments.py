@@ -262,8 +262,10 @@ def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.n
     return q >= q.max(axis=1, keepdims=True) - tol
 
 
-RUN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal", "level_advised",
-              "level_optimal", "greedy_return", "greedy_success")
+# per-run outputs: the learner's (fields of its LearningResult), then the final greedy check's
+LEARN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal", "level_advised",
+                "level_optimal")
+RUN_FIELDS = (*LEARN_FIELDS, "greedy_return", "greedy_success")
 # Roll-outs of each run's final greedy policy (argmax of the target's own Q, no advice).
 GREEDY_EPISODES = 100
 
@@ -301,7 +303,7 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
                           reuse=setup.reuse)
         g = greedy_check(ctx.world, ctx.target_percept, agent.Q, GREEDY_EPISODES,
                          greedy_seed(seed), cfg.learner.max_steps)
-        for f in RUN_FIELDS[:-2]:
+        for f in LEARN_FIELDS:
             out[f"{cond}/{f}"] = getattr(res, f)
         out[f"{cond}/greedy_return"] = np.array([g.mean_return])
         out[f"{cond}/greedy_success"] = np.array([g.success_rate])

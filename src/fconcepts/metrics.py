@@ -313,12 +313,11 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
             rows.append(Metric(case, name, f"time_to_{int(round(lev * 100))}",
                                float(point[li]), float(0 if lo_q[li] > n_ep else lo_q[li]),
                                float(0 if hi_q[li] > n_ep else hi_q[li]), p))
-    for name, (g_ret, g_ok) in (greedy or {}).items():
-        for metric, values in (("final_greedy", g_ret), ("final_greedy_success", g_ok)):
-            base_v = (greedy[baseline][0] if metric == "final_greedy" else greedy[baseline][1]) \
-                if baseline in greedy else None
-            p = None if name == baseline or base_v is None else \
-                paired_difference(values, base_v).p_value
+    for name, pair in (greedy or {}).items():
+        for k, metric in enumerate(("final_greedy", "final_greedy_success")):
+            values = pair[k]
+            p = None if name == baseline or baseline not in greedy else \
+                paired_difference(values, greedy[baseline][k]).p_value
             lo, hi = bootstrap_mean_ci(values, n_resamples, seed)
             rows.append(Metric(case, name, metric, float(values.mean()), lo, hi, p))
     for name, (adv, good) in (advice or {}).items():
