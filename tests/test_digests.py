@@ -1,0 +1,35 @@
+"""Every number unchanged: ``fconcepts compare all --runs 20`` with every default condition
+reproduces, bit for bit, the digests stored before the redesign (``tests/digests.py``).
+
+The stored file ``tests/data/digests_compare.json`` was written by the code as it stood before
+the redesign issue; a refactoring that moves any number of any per-run array, of the source's
+tables, of any concept or of any metric fails here, naming what moved.
+"""
+
+import json
+from pathlib import Path
+
+import pytest
+from digests import numbers
+
+from fconcepts.cli import main
+
+STORED = Path(__file__).with_name("data") / "digests_compare.json"
+
+
+@pytest.fixture(scope="module")
+def compare_all(tmp_path_factory):
+    out = tmp_path_factory.mktemp("digests")
+    assert main(["compare", "all", "--runs", "20", "--jobs", "2", "--no-figures",
+                 "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("case", ["gridworld", "taxi"])
+def test_compare_all_reproduces_the_stored_digests(compare_all, case):
+    stored = json.loads(STORED.read_text())[case]
+    now = numbers(compare_all / case)
+    for part in ("runs", "source", "hierarchy", "metrics"):
+        assert set(now[part]) == set(stored[part]), part
+        moved = sorted(k for k in stored[part] if now[part][k] != stored[part][k])
+        assert not moved, f"{case} {part}: these numbers moved: {moved[:10]}"
