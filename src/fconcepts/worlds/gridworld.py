@@ -379,3 +379,41 @@ def gridworld_text(grid: GridMap, s: int | None = None) -> str:
         x, y, h = grid.decode(s)
         rows[y][x] = ARROWS[h]
     return "\n".join("".join(r) for r in rows)
+
+
+# -- the case study (its one registration: fconcepts.cases.BUILTIN names it) -----------------
+
+def _text(state: int | None = None, map_path: str | Path | None = None, **_) -> str:
+    return gridworld_text(load_map(map_path), state)
+
+
+def _draw(path: str | Path, state: int | None = None, map_path: str | Path | None = None,
+          **_):
+    from fconcepts.worlds.render import save_gridworld_png  # matplotlib only when drawing
+
+    return save_gridworld_png(load_map(map_path), path, state)
+
+
+def _case():
+    from fconcepts.cases import Case, CaseOption
+
+    return Case(
+        name="gridworld",
+        description="paper 7.1: forward/turn left/turn right to the goal on an ASCII map",
+        build=gridworld_case,
+        options={"map": CaseOption("grid-world map file ('#' obstacle, '.' free, 'G' goal; "
+                                   "default: the package's map)", param="map_path",
+                                   kind="path"),
+                 "noise": CaseOption("action noise in [0, 1)", kind="float")},
+        thresholds=(0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
+        source_episodes=5000,
+        paper_concepts=(274, 219, 159, 88, 36, 16, 12, 5, 3, 1),
+        paper_points=None,
+        action_names=ACTION_NAMES,
+        paper_figure="Fig. 6", paper_table="Table 1",
+        text=_text, draw=_draw, concept_figures=True,
+        env_id="fconcepts/GridWorld-v0",
+    )
+
+
+CASE = _case()

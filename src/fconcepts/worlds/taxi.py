@@ -240,3 +240,36 @@ def taxi_text(s: int | None = None) -> str:
     lines = ["".join(r) for r in rows]
     lines.append(f"passenger {where}, destination {STAND_NAMES[dest]}")
     return "\n".join(lines)
+
+
+# -- the case study (its one registration: fconcepts.cases.BUILTIN names it) -----------------
+
+def _draw(path, state: int | None = None, **_):
+    from fconcepts.worlds.render import save_taxi_png  # matplotlib only when drawing
+
+    return save_taxi_png(path, state)
+
+
+def _case():
+    from fconcepts.cases import Case, CaseOption
+
+    return Case(
+        name="taxi",
+        description="paper 7.2: Dietterich's taxi on Gymnasium's Taxi-v4 layout, action "
+                    "noise 0.1",
+        build=taxi_case,
+        options={"noise": CaseOption("action noise in [0, 1)", kind="float"),
+                 "rewards": CaseOption("reward preset", choices=REWARD_PRESETS)},
+        thresholds=(0.02, 0.03, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.7, 0.8,
+                    0.9),
+        source_episodes=20000,
+        paper_concepts=(886, 743, 542, 346, 219, 162, 85, 45, 28, 13, 7, 4, 2, 1),
+        paper_points=1296,
+        action_names=ACTION_NAMES,
+        paper_figure="Fig. 8", paper_table="Table 2",
+        text=lambda state=None, **_: taxi_text(state), draw=_draw,
+        env_id="fconcepts/Taxi-v0",
+    )
+
+
+CASE = _case()

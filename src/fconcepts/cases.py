@@ -1,0 +1,240 @@
+"""The case registry: what a case study *is*, in one record per case.
+
+A :class:`Case` names a world and its agents' perceptions (how to build them, with which
+options), the paper's numbers where it has them (thresholds, concepts per level, functional
+points), how long the source learns, the learning parameters of the case, and how the case is
+drawn and named in reports. ``experiments``, ``reproduce``, ``report``, ``render``, ``gym_env``
+and the command line read it; nothing else names a case.
+
+A case is found by :func:`get`:
+
+- a built-in name (``"gridworld"``, ``"taxi"``), each defined in its world's module;
+- ``"module:attribute"``, a user's own case in an importable module (``fconcepts compare
+  mypkg.cases:frozen``); the attribute is a :class:`Case` or a function returning one;
+- a name offered by an installed package through the entry-point group ``fconcepts.cases``
+  (``[project.entry-points."fconcepts.cases"] frozen = "mypkg.cases:frozen"``);
+- a name given to :func:`register` in this process.
+
+A new world is its own module plus one :func:`register` call (or one entry in
+:data:`BUILTIN`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from fconcepts.errors import InputError, require
+
+if TYPE_CHECKING:
+    from fconcepts.learning import LearnerConfig
+    from fconcepts.perception import Perception
+    from fconcepts.worlds.base import FiniteWorld
+
+#: The entry-point group through which installed packages offer cases.
+ENTRY_POINT_GROUP = "fconcepts.cases"
+
+#: Built-in cases: name -> "module:attribute" of their :class:`Case` (imported when asked).
+BUILTIN = {
+    "gridworld": "fconcepts.worlds.gridworld:CASE",
+    "taxi": "fconcepts.worlds.taxi:CASE",
+}
+
+
+@dataclass(frozen=True)
+class CaseOption:
+    """One option of a case's world (a keyword of its ``build`` function).
+
+    Parameters
+    ----------
+    help : str
+        One line for ``--help`` and the docs.
+    param : str, optional
+        The ``build`` parameter it sets (default: the option's own name).
+    choices : tuple, optional
+        The values allowed.
+    kind : {"float", "str", "path"}
+        How a command-line value is read.
+    """
+
+    help: str
+    param: str | None = None
+    choices: tuple[Any, ...] | None = None
+    kind: str = "str"
+
+
+@dataclass(frozen=True)
+class Case:
+    """A case study: its world, its agents' perceptions, and the protocol's case-specific
+    numbers.
+
+    Parameters
+    ----------
+    name : str
+        Its name on the command line and in results.
+    description : str
+        One line for ``fconcepts worlds list``.
+    build : callable
+        ``build(**options) -> (world, {"source": Perception, "target": Perception})``; its
+        keyword defaults are the options' defaults (one home for each default).
+    options : dict of str to CaseOption
+        The world options a protocol may set (``noise``, ``map``, ...).
+    thresholds : tuple of float
+        The BSAS thresholds used when none are given (the paper's list for its cases).
+    source_episodes : int
+        Episodes the source learns by default (enough for a converged greedy policy).
+    paper_concepts : tuple of int, optional
+        The paper's concepts per level, shown beside ours.
+    paper_points : int, optional
+        The paper's number of functional points.
+    learner : LearnerConfig, optional
+        The case's own learning parameters (None: the paper's, :class:`LearnerConfig`).
+    action_names : tuple of str
+        One name per action.
+    paper_figure, paper_table : str, optional
+        The paper's learning-curve figure and episodes-to-threshold table of the case
+        (e.g. ``"Fig. 6"``, ``"Table 1"``), named in reports.
+    text : callable, optional
+        ``text(state, **build_kwargs) -> str``: the world as text with the agent in world state
+        ``state`` (None: no agent), for ``fconcepts worlds show``.
+    draw : callable, optional
+        ``draw(path, state, **build_kwargs) -> Path``: a PNG of the world (and the target's
+        view), for ``worlds show --png`` and the report's ``map.png``.
+    concept_figures : bool
+        Whether the report draws the 3-D functional-point figures (three actions only).
+    env_id : str, optional
+        Its Gymnasium id (``fconcepts/Taxi-v0``), if it is registered as an env.
+    """
+
+    name: str
+    description: str
+    build: Callable[..., tuple[FiniteWorld, dict[str, Perception]]]
+    options: dict[str, CaseOption] = field(default_factory=dict)
+    thresholds: tuple[float, ...] = (0.05, 0.1, 0.2, 0.4, 0.8)
+    source_episodes: int = 5000
+    paper_concepts: tuple[int, ...] | None = None
+    paper_points: int | None = None
+    learner: LearnerConfig | None = None
+    action_names: tuple[str, ...] = ()
+    paper_figure: str | None = None
+    paper_table: str | None = None
+    text: Callable[..., str] | None = None
+    draw: Callable[..., Any] | None = None
+    concept_figures: bool = False
+    env_id: str | None = None
+
+    def __post_init__(self) -> None:
+        require(isinstance(self.name, str) and self.name and ":" not in self.name,
+                f"a case name must be a non-empty string without ':', got {self.name!r}")
+        require(callable(self.build), f"case {self.name!r}: build must be callable")
+        params = inspect.signature(self.build).parameters
+        for opt, spec in self.options.items():
+            require((spec.param or opt) in params,
+                    f"case {self.name!r}: option {opt!r} is no keyword of its build function")
+        require(len(self.thresholds) >= 1, f"case {self.name!r} needs default thresholds")
+        require(int(self.source_episodes) >= 1,
+                f"case {self.name!r}: source_episodes must be >= 1")
+
+    def defaults(self) -> dict[str, Any]:
+        """Every option with its default (the ``build`` function's keyword default)."""
+        params = inspect.signature(self.build).parameters
+        out = {}
+        for opt, spec in self.options.items():
+            default = params[spec.param or opt].default
+            out[opt] = None if default is inspect.Parameter.empty else default
+        return out
+
+    def resolve(self, options: dict[str, Any] | None = None) -> dict[str, Any]:
+        """``options`` checked against the case's and completed with the defaults."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(self.options))
+        require(not unknown, f"case {self.name!r} takes no option {', '.join(unknown)}; its "
+                             f"options are {', '.join(self.options) or 'none'}")
+        for opt, value in options.items():
+            choices = self.options[opt].choices
+            require(choices is None or value is None or value in choices,
+                    f"case {self.name!r}: {opt} must be one of {choices}, got {value!r}")
+        return {**self.defaults(), **{k: v for k, v in options.items() if v is not None}}
+
+    def build_kwargs(self, options: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The keyword arguments of ``build`` (and of ``text`` and ``draw``) for ``options``
+        (checked, defaults filled)."""
+        return {(self.options[k].param or k): v for k, v in self.resolve(options).items()}
+
+    def make(self, **options: Any) -> tuple[FiniteWorld, dict[str, Perception]]:
+        """The world and the perceptions, with ``options`` (checked; defaults filled)."""
+        world, perceptions = self.build(**self.build_kwargs(options))
+        require(isinstance(perceptions, dict) and {"source", "target"} <= set(perceptions),
+                f"case {self.name!r}: build must return (world, {{'source': ..., "
+                "'target': ...}})")
+        return world, perceptions
+
+
+_REGISTRY: dict[str, Case] = {}
+
+
+def register(case: Case) -> Case:
+    """Make ``case`` known by its name in this process (a later one replaces it)."""
+    require(isinstance(case, Case), f"register takes a fconcepts.cases.Case, got {case!r}")
+    _REGISTRY[case.name] = case
+    return case
+
+
+def _import(ref: str, what: str) -> Case:
+    """The case that ``module:attribute`` names (a Case, or a function returning one)."""
+    module_name, _, attr = ref.partition(":")
+    require(module_name and attr, f"{what}: write a user case as module:name, got {ref!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        raise InputError(f"{what}: module {module_name!r} not found ({exc}); check the name and "
+                         "that the module is importable (on sys.path or installed)") from exc
+    try:
+        obj = getattr(module, attr)
+    except AttributeError:
+        raise InputError(f"{what}: module {module_name!r} has no {attr!r}; name a Case "
+                         "defined in it, as module:name") from None
+    if not isinstance(obj, Case) and callable(obj):
+        obj = obj()
+    require(isinstance(obj, Case), f"{what}: {ref} is not a fconcepts.cases.Case (got "
+                                   f"{type(obj).__name__})")
+    return obj
+
+
+def _entry_points() -> dict[str, Any]:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def get(name: str | Case) -> Case:
+    """The case named ``name`` (see the module's docstring for the names it accepts)."""
+    if isinstance(name, Case):
+        return name
+    require(isinstance(name, str) and name != "", f"a case is named by a string, got {name!r}")
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if name in BUILTIN:
+        return register(_import(BUILTIN[name], f"case {name!r}"))
+    if ":" in name:
+        case = _import(name, f"case {name!r}")
+        _REGISTRY[name] = case
+        return case
+    eps = _entry_points()
+    if name in eps:
+        return register(_import(eps[name].value, f"case {name!r} (entry point)"))
+    raise InputError(f"unknown case {name!r}: choose one of {', '.join(names())}, or name your "
+                     "own as module:name (a fconcepts.cases.Case in an importable module)")
+
+
+def names() -> tuple[str, ...]:
+    """The names :func:`get` knows without a module path: built-in, registered, installed."""
+    return tuple(dict.fromkeys([*BUILTIN, *_REGISTRY, *_entry_points()]))
+
+
+def builtin_names() -> tuple[str, ...]:
+    """The built-in cases (what ``all`` runs)."""
+    return tuple(BUILTIN)
