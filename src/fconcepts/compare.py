@@ -13,8 +13,8 @@ import io
 from pathlib import Path
 
 from fconcepts.conditions import CONDITIONS
+from fconcepts.io import atomic_write_text
 from fconcepts.metrics import PAPER_LEVELS, Metric, transfer_metrics
-from fconcepts.runner import atomic_write_text
 
 CSV_COLUMNS = ("case", "condition", "metric", "value", "ci_low", "ci_high", "p_value")
 TABLE_METRICS = ("jumpstart", "asymptotic", "total_reward", "transfer_ratio", "time_to_50",

@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +37,7 @@ import numpy as np
 
 from fconcepts.errors import InputError
 from fconcepts.hierarchy import Concept, Hierarchy, Level
+from fconcepts.io import atomic_write_text
 
 FORMAT = "fconcepts.hierarchy"
 VERSION = 1
@@ -134,25 +134,11 @@ def save(hierarchy: Hierarchy, path: str | os.PathLike, *,
         text = _dumps(to_dict(hierarchy, metadata))
     except (TypeError, ValueError) as exc:
         raise InputError(f"{out}: hierarchy cannot be written as JSON: {exc}") from exc
-    tmp = None
     try:
-        # the pid in the name lets a later run tell a dead process's leftover from a live write
-        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.{os.getpid()}-",
-                                   suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, out)
+        atomic_write_text(out, text)
     except OSError as exc:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
         raise InputError(f"{out}: cannot write the concept file ({exc.strerror or exc}); "
                          "choose a writable folder (--out)") from None
-    except BaseException:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-        raise
     return out
 
 

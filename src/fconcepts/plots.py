@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fconcepts.io import atomic_save_figure  # noqa: E402
 from fconcepts.metrics import mean_band  # noqa: E402
 
 _COLOURS = {"none": "tab:gray", "hierarchy": "tab:blue"}
@@ -112,6 +113,6 @@ def save(fig_or_ax, path: Path) -> Path:
     fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") \
         else fig_or_ax
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_save_figure(fig, path, dpi=110)
     plt.close(fig)
     return Path(path)

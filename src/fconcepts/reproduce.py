@@ -35,8 +35,9 @@ from fconcepts.experiments import (
     seeds,
     train_source,
 )
+from fconcepts.io import atomic_savez, atomic_write_text
 from fconcepts.metrics import mean_band
-from fconcepts.runner import RunStore, atomic_savez, atomic_write_text, run_all
+from fconcepts.runner import RunStore, run_all
 
 log = logging.getLogger(__name__)
 

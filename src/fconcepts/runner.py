@@ -7,10 +7,10 @@ the next invocation with the same parameters computes only the missing runs. Bec
 draws its seed from the root seed alone, the results are identical whatever the number of jobs
 and whatever was resumed.
 
-Temporary files are named ``.<name>.<pid>.tmp`` (never ``run_*.npz``), so a half-written file
-is never taken for a finished run; those a dead process left behind are removed when a run
-starts. On SIGTERM the runs saved so far stay and :class:`Terminated` goes up (the CLI exits
-with 143); worker processes die with their parent, even after kill -9.
+Files are written by :mod:`fconcepts.io` (temporary file, then rename; never named
+``run_*.npz`` while half-written); the temporary files a dead process left behind are removed
+when a run starts. On SIGTERM the runs saved so far stay and :class:`Terminated` goes up (the
+CLI exits with 143); worker processes die with their parent, even after kill -9.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import ctypes
 import ctypes.util
 import logging
 import os
-import re
 import signal
 import sys
 import threading
@@ -32,80 +31,11 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from fconcepts.io import atomic_savez, atomic_write_text, remove_stale_temporaries  # noqa: F401
+
 log = logging.getLogger(__name__)
 
 RunFn = Callable[[int], dict[str, np.ndarray]]
-
-
-def _temporary(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
-
-
-def _atomic_write(path: Path, write: Callable[[Any], None], mode: str) -> None:
-    """Write through ``write(fh)`` into a temporary file, fsync, then rename it to ``path``.
-
-    ``path`` is either absent, its old content, or complete; on any error (an interrupt
-    included) the temporary file is removed.
-    """
-    path = Path(path)
-    tmp = _temporary(path)
-    try:
-        with open(tmp, mode, encoding=None if "b" in mode else "utf-8") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write an ``.npz`` so that ``path`` is either absent or complete."""
-    _atomic_write(path, lambda fh: np.savez(fh, **arrays), "wb")
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write a text file so that ``path`` is either absent or complete."""
-    _atomic_write(path, lambda fh: fh.write(text), "w")
-
-
-# ".<name>.<pid>.tmp" (this module) or ".<name>.<pid>-<random>.tmp" (concept_files.save)
-_TEMPORARY = re.compile(r"^\..+\.(\d+)(?:-[A-Za-z0-9_]+)?\.tmp$")
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError):
-        return True  # someone else's process (or a pid we cannot check): leave its file
-    return True
-
-
-def remove_stale_temporaries(folder: Path) -> list[Path]:
-    """Remove the temporary files in ``folder`` whose writing process no longer exists.
-
-    A kill -9 during an atomic write leaves ``.<name>.<pid>.tmp`` behind; it is never read
-    (finished runs are ``run_*.npz``), so this is tidying only. Files of live processes, and
-    any file not named like a temporary, are left alone. Returns the files removed.
-    """
-    removed = []
-    folder = Path(folder)
-    if not folder.is_dir():
-        return removed
-    for p in folder.iterdir():
-        m = _TEMPORARY.match(p.name)
-        if m and p.is_file() and not _alive(int(m.group(1))):
-            try:
-                p.unlink()
-                removed.append(p)
-            except OSError:  # gone meanwhile, or not ours to remove: harmless either way
-                pass
-    if removed:
-        log.info("removed %d leftover temporary file(s) in %s", len(removed), folder)
-    return removed
 
 
 class RunStore:

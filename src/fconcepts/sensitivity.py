@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from fconcepts.experiments import ProtocolConfig
+from fconcepts.io import atomic_write_text
 from fconcepts.learning import LearnerConfig
 from fconcepts.metrics import transfer_metrics
-from fconcepts.runner import atomic_write_text
 
 log = logging.getLogger(__name__)
 
