@@ -96,7 +96,9 @@ def test_outputs_record_parameters_seed_and_versions(by_jobs, case):
     assert doc["format"] == "fconcepts.reproduce" and doc["version"] == 1
     protocol = doc["protocol"]
     # every parameter of the protocol and of the learner, the seed among them
-    assert set(protocol) == {f.name for f in fields(ProtocolConfig)}
+    # (the case's world options sit beside the other parameters, in place of "options")
+    assert set(protocol) == {f.name for f in fields(ProtocolConfig)} - {"options"} | set(
+        ProtocolConfig(case=case).options)
     assert set(protocol["learner"]) == {f.name for f in fields(LearnerConfig)}
     assert protocol["seed"] == 3 and protocol["case"] == case and protocol["runs"] == 4
     assert ProtocolConfig.from_dict(protocol).to_dict() == protocol  # complete and exact

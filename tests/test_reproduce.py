@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fconcepts.cases import get as get_case
 from fconcepts.cli import main
 from fconcepts.concept_files import load_hierarchy
-from fconcepts.experiments import PAPER_THRESHOLDS, ProtocolConfig
+from fconcepts.experiments import ProtocolConfig
 from fconcepts.metrics import mean_band
 
 SMALL = ["--runs", "4", "--episodes", "30", "--source-episodes", "400", "--seed", "3"]
@@ -46,7 +47,7 @@ def test_every_output_file_and_its_contents(small_run):
     cfg = json.loads((folder / "config.json").read_text())
     assert cfg["format"] == "fconcepts.reproduce"
     assert cfg["protocol"]["runs"] == 4 and cfg["protocol"]["episodes"] == 30
-    assert cfg["protocol"]["thresholds"] == list(PAPER_THRESHOLDS["gridworld"])
+    assert cfg["protocol"]["thresholds"] == list(get_case("gridworld").thresholds)
     assert {"numpy", "numba", "scipy", "gymnasium", "python"} <= set(cfg["versions"])
     res = load_results(folder)
     for cond in ("none", "hierarchy"):
@@ -66,7 +67,7 @@ def test_every_output_file_and_its_contents(small_run):
     np.testing.assert_allclose([float(r["none_ci_high"]) for r in rows],
                                mean_band(res["none_returns"])[2])
     h = load_hierarchy(folder / "hierarchy.json")
-    assert h.n_levels == len(PAPER_THRESHOLDS["gridworld"]) or len(h.levels[-1].concepts) == 1
+    assert h.n_levels == len(get_case("gridworld").thresholds) or len(h.levels[-1].concepts) == 1
     report = (folder / "report.md").read_text()
     for needle in ("## Concepts per level", "| 1 | 0.01 |", "Table 1", "## The paper's claim",
                    "**Verdict.**", "Advice quality", "![curves](curves.png)"):

@@ -30,8 +30,8 @@ def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
     greedy = {c: (d["greedy_return"][:, 0], d["greedy_success"][:, 0])
               for c, d in data.items() if "greedy_return" in d}
     baseline = "none" if "none" in returns else next(iter(returns))
-    return transfer_metrics(result.config.case, returns, advice, greedy, baseline=baseline,
-                            n_resamples=n_resamples, seed=result.config.seed)
+    return transfer_metrics(result.config.spec.name, returns, advice, greedy, baseline=baseline,
+                            n_resamples=n_resamples, seed=result.config.seeds.bootstrap())
 
 
 def metrics_csv(rows: list[Metric]) -> str:
@@ -94,15 +94,15 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
         from fconcepts import plots
 
         curves = {c: result.data[c]["returns"] for c in conditions}
-        fig = [plots.save(plots.plot_curves(curves, title=f"{result.config.case}: all "
+        fig = [plots.save(plots.plot_curves(curves, title=f"{result.config.spec.name}: all "
                                                           "conditions"),
                           folder / "curves_all.png"),
                plots.save(plots.plot_curves(curves, first=50,
-                                            title=f"{result.config.case}: first 50 episodes"),
+                                            title=f"{result.config.spec.name}: first 50 episodes"),
                           folder / "curves_all_first50.png")]
     cfg = result.config
     lines = [
-        f"# {cfg.case}: conditions compared", "",
+        f"# {cfg.spec.name}: conditions compared", "",
         f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition, root seed {cfg.seed}."
         " Each cell: value [bootstrap 95 % CI over runs] (p-value against `none`; for "
         "advice_quality against `shuffled`).", "",

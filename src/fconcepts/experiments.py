@@ -9,11 +9,13 @@ or on the order in which runs finish. Runs are spread over processes by :mod:`fc
 from __future__ import annotations
 
 import logging
+import os
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, Literal, get_args, get_type_hints
 
 import numpy as np
 
+from fconcepts import cases, seeding
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.conditions import CONDITIONS, CaseContext
 from fconcepts.errors import require
@@ -22,25 +24,66 @@ from fconcepts.hierarchy import Hierarchy
 from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner, rng_state
 from fconcepts.perception import Perception
+from fconcepts.seeding import Seeds
 from fconcepts.worlds.base import FiniteWorld
 
 log = logging.getLogger(__name__)
 
-CASES = ("gridworld", "taxi")
 PAPER_CONDITIONS = ("none", "hierarchy")
+# the world options of protocols written before the case registry (config.json version 1)
+_OLD_OPTIONS = {"noise": None, "map": None, "rewards": "paper"}
 
-# The paper's threshold lists (section 7) and its concept counts per level (SPEC 8).
-PAPER_THRESHOLDS = {
-    "gridworld": (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
-    "taxi": (0.02, 0.03, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.7, 0.8, 0.9),
-}
-PAPER_CONCEPTS = {
-    "gridworld": (274, 219, 159, 88, 36, 16, 12, 5, 3, 1),
-    "taxi": (886, 743, 542, 346, 219, 162, 85, 45, 28, 13, 7, 4, 2, 1),
-}
-PAPER_POINTS = {"gridworld": None, "taxi": 1296}
-# Source training length: enough for a converged greedy policy (checked and reported).
-SOURCE_EPISODES = {"gridworld": 5000, "taxi": 20000}
+
+@dataclass(frozen=True)
+class ConditionParams:
+    """The parameters of the conditions (:mod:`fconcepts.conditions`): every one a field.
+
+    Parameters
+    ----------
+    localisation_eps : float
+        localisation: share of the prior mixed into every prediction of the filter.
+    localisation_c0 : float
+        localisation: pseudo-count of the emission estimate (chosen on root seed 0 among
+        10, 100, 1000, 10000; docs/identification.md).
+    localisation_kappa : float
+        localisation: tempering exponent of the emission.
+    short_advice : int
+        localisation-short: advise while a state's most-tried action has fewer visits than
+        this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
+    signature_level : int
+        reward-signature: the level whose concepts are matched.
+    signature_noise : float
+        reward-signature: observation noise variance added to a concept's spread.
+    model_level : int
+        model-matching: the level whose concepts make the abstract model.
+    reuse_psi : float
+        pi-reuse: probability of following the past policy at an episode's start.
+    reuse_upsilon : float
+        pi-reuse: decay of that probability per step.
+    """
+
+    localisation_eps: float = 0.05
+    localisation_c0: float = 1000.0
+    localisation_kappa: float = 1.0
+    short_advice: int = 5
+    signature_level: int = 1
+    signature_noise: float = 1.0
+    model_level: int = 1
+    reuse_psi: float = 1.0
+    reuse_upsilon: float = 0.95
+
+    def __post_init__(self) -> None:
+        require(0.0 < self.localisation_eps < 1.0,
+                f"localisation_eps must lie in (0, 1), got {self.localisation_eps}")
+        require(self.localisation_c0 > 0.0 and self.localisation_kappa > 0.0,
+                "localisation_c0 and localisation_kappa must be > 0")
+        for name in ("short_advice", "signature_level", "model_level"):
+            v = getattr(self, name)
+            require(isinstance(v, int | np.integer) and v >= 1,
+                    f"{name} must be an integer >= 1, got {v!r}")
+        require(self.signature_noise > 0.0, "signature_noise must be > 0")
+        require(0.0 <= self.reuse_psi <= 1.0 and 0.0 <= self.reuse_upsilon <= 1.0,
+                "reuse_psi and reuse_upsilon must lie in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -49,27 +92,34 @@ class ProtocolConfig:
 
     Parameters
     ----------
-    case : {"gridworld", "taxi"}
-    runs, episodes : int
-        Independent target runs per condition, and episodes per run (paper: 500, 500).
+    case : str
+        The case study: a registered name (``gridworld``, ``taxi``) or ``module:name``
+        (:mod:`fconcepts.cases`).
+    runs : int
+        Independent target runs per condition (paper: 500).
+    episodes : int
+        Episodes per run (paper: 500).
     seed : int
-        Root seed of the source and of every run.
+        Root seed of the source and of every run (:mod:`fconcepts.seeding`).
     source_episodes : int
         Episodes the source learns (0: the case's default).
     thresholds : tuple of float
-        BSAS thresholds, one level each (empty: the paper's list for the case).
+        BSAS thresholds, one level each (empty: the case's list, the paper's for its cases).
     learner : LearnerConfig
-        Parameters of both agents (the paper's by default).
-    noise : float or None
-        Action noise (None: the case's default, 0 for the grid world, 0.1 for the taxi).
-    map : str or None
-        Grid-world map file (None: the package's map).
-    rewards : str
-        Taxi reward preset, ``"paper"`` or ``"gymnasium"``.
+        Parameters of both agents (None: the case's own, else the paper's).
+    options : dict
+        The case's world options (``noise``, ``map``, ...; missing ones take the case's
+        defaults).
     conditions : tuple of str
         Target conditions to run.
-    order, algorithm, action_values, concept_uncertainty : str
-        Hierarchy options (SPEC 5, 6).
+    order : {"given", "shuffle"}
+        Order in which BSAS takes the points (SPEC 5).
+    algorithm : {"bsas", "mbsas"}
+        Clustering algorithm (SPEC 5).
+    action_values : {"inherit", "centre"}
+        What a concept above level 1 acts on (SPEC 6).
+    concept_uncertainty : {"spread", "spread+centre"}
+        A concept's uncertainty (SPEC 6).
     transfer_tau : float or None
         A separate temperature for advised choices (None: the learner's).
     concepts : str or None
@@ -80,6 +130,8 @@ class ProtocolConfig:
         can be compared on the same paired target runs.
     order_seed : int or None
         Seed of the shuffled BSAS order (None: ``seed``).
+    condition_params : ConditionParams
+        The parameters of the conditions.
     """
 
     case: str
@@ -88,22 +140,21 @@ class ProtocolConfig:
     seed: int = 0
     source_episodes: int = 0
     thresholds: tuple[float, ...] = ()
-    learner: LearnerConfig = field(default_factory=LearnerConfig)
-    noise: float | None = None
-    map: str | None = None
-    rewards: str = "paper"
+    learner: LearnerConfig | None = None
+    options: dict[str, Any] = field(default_factory=dict)
     conditions: tuple[str, ...] = PAPER_CONDITIONS
-    order: str = "given"
-    algorithm: str = "bsas"
-    action_values: str = "inherit"
-    concept_uncertainty: str = "spread"
+    order: Literal["given", "shuffle"] = "given"
+    algorithm: Literal["bsas", "mbsas"] = "bsas"
+    action_values: Literal["inherit", "centre"] = "inherit"
+    concept_uncertainty: Literal["spread", "spread+centre"] = "spread"
     transfer_tau: float | None = None
     concepts: str | None = None
     source_seed: int | None = None
     order_seed: int | None = None
+    condition_params: ConditionParams = field(default_factory=ConditionParams)
 
     def __post_init__(self) -> None:
-        require(self.case in CASES, f"unknown case {self.case!r}: choose one of {CASES}")
+        spec = cases.get(self.case)
         for name in ("runs", "episodes"):
             v = getattr(self, name)
             require(isinstance(v, int | np.integer) and v >= 1,
@@ -119,40 +170,65 @@ class ProtocolConfig:
                              f"{', '.join(CONDITIONS)}")
         require(len(set(self.conditions)) == len(self.conditions),
                 f"conditions repeat: {self.conditions}")
-        require(self.rewards in ("paper", "gymnasium"),
-                f"rewards must be 'paper' or 'gymnasium', got {self.rewards!r}")
+        for name in ("order", "algorithm", "action_values", "concept_uncertainty"):
+            choices = get_args(get_type_hints(ProtocolConfig)[name])
+            require(getattr(self, name) in choices,
+                    f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
         if not self.source_episodes:
-            object.__setattr__(self, "source_episodes", SOURCE_EPISODES[self.case])
+            object.__setattr__(self, "source_episodes", spec.source_episodes)
         if not self.thresholds:
-            object.__setattr__(self, "thresholds", PAPER_THRESHOLDS[self.case])
+            object.__setattr__(self, "thresholds", spec.thresholds)
         th = tuple(float(t) for t in self.thresholds)
         require(all(t > 0 for t in th), f"thresholds must be positive, got {th}")
         require(all(a < b for a, b in zip(th, th[1:], strict=False)),
                 f"thresholds must be strictly increasing, got {th}")
         object.__setattr__(self, "thresholds", th)
         object.__setattr__(self, "conditions", tuple(self.conditions))
-        if self.noise is None:
-            object.__setattr__(self, "noise", 0.1 if self.case == "taxi" else 0.0)
-        require(0.0 <= self.noise < 1.0, f"noise must lie in [0, 1), got {self.noise}")
+        if self.learner is None:
+            object.__setattr__(self, "learner", spec.learner or LearnerConfig())
+        clash = sorted(set(spec.options) & set(self.__dataclass_fields__))
+        require(not clash, f"case {spec.name!r}: option(s) {clash} clash with protocol "
+                           "parameters of the same name; rename them in the case")
+        object.__setattr__(self, "options", spec.resolve(self.options))
+
+    @property
+    def spec(self) -> cases.Case:
+        """The case study's record (:func:`fconcepts.cases.get`)."""
+        return cases.get(self.case)
+
+    @property
+    def seeds(self) -> Seeds:
+        """The protocol's random streams (:mod:`fconcepts.seeding`)."""
+        return Seeds(self.seed, self.source_seed, self.order_seed)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready dict."""
+        """Plain JSON-ready dict; the case's world options sit at the top level beside the
+        other parameters (``"noise": 0.1``), as in every config.json so far."""
         d = asdict(self)
+        d.pop("options")
         d["thresholds"] = list(self.thresholds)
         d["conditions"] = list(self.conditions)
+        d.update({k: str(v) if isinstance(v, os.PathLike) else v
+                  for k, v in self.options.items()})
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ProtocolConfig:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict` (the protocols of earlier versions included: they hold
+        ``noise``, ``map`` and ``rewards`` whatever the case)."""
         d = dict(d)
-        known = set(cls.__dataclass_fields__)
-        extra = sorted(set(d) - known)
+        takes = cases.get(d["case"]).options
+        options = {k: d.pop(k) for k in list(d) if k in takes and k not in cls.__dataclass_fields__}
+        for k, default in _OLD_OPTIONS.items():  # an earlier version's option of another case
+            if k in d and k not in cls.__dataclass_fields__ and d[k] == default:
+                d.pop(k)
+        extra = sorted(set(d) - set(cls.__dataclass_fields__))
         require(not extra, f"unknown protocol parameter(s) {extra}")
-        d["learner"] = LearnerConfig(**d.get("learner", {}))
+        d["learner"] = LearnerConfig(**d.get("learner") or {})
+        d["condition_params"] = ConditionParams(**d.get("condition_params", {}))
         d["thresholds"] = tuple(d.get("thresholds", ()))
         d["conditions"] = tuple(d.get("conditions", PAPER_CONDITIONS))
-        return cls(**d)
+        return cls(**d, options={**d.pop("options", {}), **options})
 
     def with_(self, **changes: Any) -> ProtocolConfig:
         """A copy with some fields changed."""
@@ -161,21 +237,12 @@ class ProtocolConfig:
 
 def make_case(cfg: ProtocolConfig) -> tuple[FiniteWorld, dict[str, Perception]]:
     """The world and the source and target perceptions of ``cfg.case``."""
-    if cfg.case == "gridworld":
-        from fconcepts.worlds.gridworld import gridworld_case
-
-        return gridworld_case(cfg.map, noise=cfg.noise)
-    from fconcepts.worlds.taxi import taxi_case
-
-    return taxi_case(noise=cfg.noise, rewards=cfg.rewards)
+    return cfg.spec.make(**cfg.options)
 
 
 def seeds(cfg: ProtocolConfig) -> tuple[np.random.SeedSequence, list[np.random.SeedSequence]]:
-    """The source's seed and one seed per run, spawned from the root seed."""
-    source, runs = np.random.SeedSequence(cfg.seed).spawn(2)
-    if cfg.source_seed is not None:
-        source = np.random.SeedSequence(cfg.source_seed).spawn(1)[0]
-    return source, runs.spawn(cfg.runs)
+    """The source's seed and one seed per run (:class:`fconcepts.seeding.Seeds`)."""
+    return cfg.seeds.source(), cfg.seeds.runs(cfg.runs)
 
 
 @dataclass
@@ -222,12 +289,12 @@ class Source:
 def train_source(cfg: ProtocolConfig, world: FiniteWorld,
                  perceptions: dict[str, Perception]) -> Source:
     """Step 1 of SPEC 7: the source learns, is checked, and its points are clustered."""
-    source_seed, _ = seeds(cfg)
+    source_seed = cfg.seeds.source()
     agent = QLearner(world, perceptions["source"].percept, cfg.learner)
     res = agent.learn(cfg.source_episodes, seed=source_seed, record_outcomes=True)
     model = SourceModel.from_outcome_counts(world, perceptions["source"].percept,
                                             res.outcome_counts)
-    check_seed = int(source_seed.generate_state(1)[0])
+    check_seed = cfg.seeds.source_check()
     greedy = greedy_check(world, perceptions["source"].percept, res.Q, seed=check_seed,
                           max_steps=cfg.learner.max_steps)
     q_star = world.value_iteration(cfg.learner.gamma) if cfg.learner.gamma < 1 else res.Q
@@ -240,11 +307,12 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
         hierarchy = load(cfg.concepts)
         require(hierarchy.n_actions == world.n_actions,
                 f"concept file {cfg.concepts} has {hierarchy.n_actions} actions, the "
-                f"{cfg.case} world {world.n_actions}: use a concept file of this world's agents")
+                f"{cfg.spec.name} world {world.n_actions}: use a concept file of this world's "
+                "agents")
     else:
         hierarchy = Hierarchy.build(points, cfg.thresholds, algorithm=cfg.algorithm,
                                     order=cfg.order,
-                                    seed=cfg.seed if cfg.order_seed is None else cfg.order_seed,
+                                    seed=cfg.seeds.order(),
                                     action_values=cfg.action_values,
                                     concept_uncertainty=cfg.concept_uncertainty)
     log.info("source: %d episodes, greedy success %.3f, %d points, %d levels",
@@ -270,10 +338,7 @@ RUN_FIELDS = (*LEARN_FIELDS, "greedy_return", "greedy_success")
 GREEDY_EPISODES = 100
 
 
-def greedy_seed(seed: np.random.SeedSequence) -> np.random.SeedSequence:
-    """The seed of run k's final greedy roll-outs: one per run, shared by every condition
-    (paired), apart from the learner's stream."""
-    return np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 0x67726479))
+greedy_seed = seeding.greedy  # run k's final greedy roll-outs (paired, apart from the learner)
 
 
 def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str, Perception],

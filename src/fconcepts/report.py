@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-from fconcepts.experiments import PAPER_CONCEPTS, PAPER_POINTS
 from fconcepts.metrics import paired_difference, threshold_table
 from fconcepts.runner import atomic_write_text
 
@@ -25,7 +24,7 @@ def _fmt_ep(e: int) -> str:
 
 def _concepts_table(result) -> list[str]:
     h = result.source.hierarchy
-    paper = PAPER_CONCEPTS[result.config.case]
+    paper = result.config.spec.paper_concepts or ()
     lines = ["| level | eps | concepts (ours) | concepts (paper) |", "|---|---|---|---|"]
     for i, level in enumerate(h.levels):
         p = paper[i] if i < len(paper) else "-"
@@ -148,7 +147,7 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     tab = threshold_table(curves, baseline="none" if "none" in curves else conditions[0],
                           n_boot=500, seed=cfg.seed)
     figs = make_figures(result, world, perceptions) if figures else []
-    paper_points = PAPER_POINTS[cfg.case]
+    paper_points = cfg.spec.paper_points
     lines = [
         f"# {cfg.case}: reproduction of Mousavi et al. (2015)", "",
         f"{cfg.runs} runs x {cfg.episodes} episodes per condition ({', '.join(conditions)}), "
@@ -216,7 +215,7 @@ def _world_figures(cfg, folder: Path) -> list[Path]:
     if cfg.case == "gridworld":
         from fconcepts.worlds.gridworld import load_map
 
-        render.save_gridworld_png(load_map(cfg.map), path)
+        render.save_gridworld_png(load_map(cfg.options["map"]), path)
     else:
         render.save_taxi_png(path)
     return [path]

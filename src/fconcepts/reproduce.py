@@ -32,14 +32,17 @@ from fconcepts.experiments import (
     make_case,
     optimal_actions,
     run_one,
-    seeds,
     train_source,
 )
-from fconcepts.io import atomic_savez, atomic_write_text
+from fconcepts.io import atomic_savez, atomic_write_json, atomic_write_text
 from fconcepts.metrics import mean_band
-from fconcepts.runner import RunStore, run_all
+from fconcepts.runner import Executor, RunStore
 
 log = logging.getLogger(__name__)
+
+#: The layout of a result folder (config.json, source.npz, hierarchy.json, runs/run_k.npz,
+#: results.npz); a folder of another layout is refused, never half-read.
+LAYOUT = 1
 
 _DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium", "matplotlib")
 
@@ -93,8 +96,11 @@ def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
                          "choose another with --out") from exc
     path = folder / "config.json"
     if _holds_results(folder):  # only results are protected, not a config alone
+        layout = None
         try:
-            old = json.loads(path.read_text())["protocol"]
+            doc = json.loads(path.read_text())
+            layout = doc.get("layout", 1)  # config.json files before layouts were stamped: 1
+            old = _normalised(doc["protocol"])
         except FileNotFoundError as exc:
             if not overwrite:
                 raise InputError(f"{folder} holds results but no config.json; pass --overwrite "
@@ -105,6 +111,11 @@ def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
                 raise InputError(f"{path} is unreadable ({exc}); pass --overwrite to replace "
                                  "the folder's results") from exc
             old = None
+        if layout not in (None, LAYOUT) and not overwrite:
+            raise InputError(f"{folder} holds results in layout {layout} of another fconcepts "
+                             f"version (this one reads layout {LAYOUT}); they cannot be "
+                             "resumed: pass --overwrite to replace them, or choose another "
+                             "--out")
         if old != cfg.to_dict():
             if not overwrite:
                 changed = sorted(k for k in cfg.to_dict() if not old or old.get(k) !=
@@ -114,9 +125,18 @@ def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
                     f"{', '.join(changed)}); pass --overwrite to replace them, or choose "
                     "another --out")
             _clear_results(folder)
-    doc = {"format": "fconcepts.reproduce", "version": 1, "protocol": cfg.to_dict(),
-           "versions": versions(), "command": " ".join(sys.argv)}
-    atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+    doc = {"format": "fconcepts.reproduce", "version": 1, "layout": LAYOUT,
+           "protocol": cfg.to_dict(), "versions": versions(), "command": " ".join(sys.argv)}
+    atomic_write_json(path, doc)
+
+
+def _normalised(protocol: dict) -> dict:
+    """A saved protocol as this version writes it (an earlier version's reads the same), or
+    the saved dict itself when it does not read (it then differs from any protocol)."""
+    try:
+        return ProtocolConfig.from_dict(protocol).to_dict()
+    except (InputError, KeyError, TypeError, ValueError):
+        return protocol
 
 
 def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = False,
@@ -125,9 +145,9 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     from fconcepts.concept_files import save_hierarchy
 
     t0 = time.perf_counter()
-    folder = Path(out) / cfg.case
+    world, perceptions = make_case(cfg)  # bad world options fail before the folder is touched
+    folder = Path(out) / cfg.spec.name
     prepare_folder(folder, cfg, overwrite)
-    world, perceptions = make_case(cfg)
     source = train_source(cfg, world, perceptions)
     # every array file carries the parameters and versions that produced it
     stamp = {"config_json": np.array(json.dumps({"protocol": cfg.to_dict(),
@@ -135,17 +155,17 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     atomic_savez(folder / "source.npz", {"Q": source.Q, "U": source.U, "C": source.C,
                                          "returns": source.returns, **stamp})
     save_hierarchy(source.hierarchy, folder / "hierarchy.json",
-                   metadata={"case": cfg.case, "protocol": cfg.to_dict()})
+                   metadata={"case": cfg.spec.name, "protocol": cfg.to_dict()})
     ctx = case_context(cfg, world, perceptions, source)
-    _, run_seeds = seeds(cfg)
+    run_seeds = cfg.seeds.runs(cfg.runs)
     optimal = optimal_actions(world, cfg.learner.gamma) if cfg.learner.gamma < 1 else None
 
     def make_run():
         return lambda k: run_one(cfg, ctx, run_seeds[k], optimal)
 
     keys = [f"{c}/{f}" for c in cfg.conditions for f in RUN_FIELDS]
-    runs = run_all(make_run, cfg.runs, RunStore(folder), keys, jobs, label=cfg.case,
-                   stream=stream)
+    runs = Executor(jobs, stream=stream).run(make_run, cfg.runs, RunStore(folder), keys,
+                                             label=cfg.spec.name)
     data = {c: {f: np.stack([runs[k][f"{c}/{f}"] for k in range(cfg.runs)]) for f in RUN_FIELDS}
             for c in cfg.conditions}
     atomic_savez(folder / "results.npz",

@@ -1,4 +1,5 @@
-"""Running many independent runs: spread over processes, saved one by one, resumable.
+"""The executor: many independent runs, as cells spread over processes, saved one by one,
+resumable.
 
 Each finished run k is written atomically (temporary file, then rename) to
 ``runs/run_{k:05d}.npz`` in the case's output folder, holding every condition's episode arrays.
@@ -25,6 +26,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
 from multiprocessing import get_all_start_methods, get_context
 from pathlib import Path
 from typing import Any, TextIO
@@ -141,9 +143,9 @@ def _init_worker(make_run: Callable[[], RunFn], parent: int | None = None) -> No
     _WORKER["run"] = make_run()
 
 
-def _run_chunk(ks: list[int]) -> list[tuple[int, dict[str, np.ndarray]]]:
+def _run_cell(cell: Cell) -> list[tuple[int, dict[str, np.ndarray]]]:
     run = _WORKER["run"]
-    return [(k, run(k)) for k in ks]
+    return [(k, run(k)) for k in cell.runs]
 
 
 class Terminated(Exception):
@@ -157,51 +159,97 @@ def _on_sigterm(signum, frame):  # noqa: ARG001
     raise Terminated("terminated by SIGTERM")
 
 
+@dataclass(frozen=True)
+class Cell:
+    """One unit of work: a block of runs of one case and its parameters.
+
+    A cell is a pure task: each run ``k`` of it computes every condition of the case's
+    configuration from run k's own seed (:mod:`fconcepts.seeding`), so its result depends on
+    its content only, never on where, when or beside what it runs.
+    """
+
+    label: str
+    runs: tuple[int, ...]
+
+
+#: The backends an :class:`Executor` runs cells on (the sweeps issue adds a cluster's).
+BACKENDS = ("processes",)
+
+
+class Executor:
+    """Runs the cells of a case on a backend and stores every finished run as it arrives.
+
+    Parameters
+    ----------
+    jobs : int
+        Processes (``"processes"`` backend): 1 runs in this process.
+    backend : {"processes"}
+        Where the cells run: this machine's processes (fork), the default.
+    stream : file, optional
+        Where progress goes (stderr by default).
+    """
+
+    def __init__(self, jobs: int = 1, backend: str = "processes",
+                 stream: TextIO | None = None) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.jobs, self.backend, self.stream = max(1, int(jobs)), backend, stream
+
+    def cells(self, label: str, todo: list[int]) -> list[Cell]:
+        """``todo`` cut into blocks: about eight per process, at most 25 runs each."""
+        size = max(1, min(25, len(todo) // (self.jobs * 8)))
+        return [Cell(label, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
+
+    def run(self, make_run: Callable[[], RunFn], n_runs: int, store: RunStore,
+            keys: list[str], label: str = "runs") -> dict[int, dict[str, np.ndarray]]:
+        """Compute every run not yet in ``store``; return all ``n_runs`` runs.
+
+        ``make_run()`` builds, once per process, the function that computes run k. On SIGTERM
+        or Ctrl-C the saved runs stay and the error goes up.
+        """
+        results: dict[int, dict[str, np.ndarray]] = {}
+        remove_stale_temporaries(store.folder)
+        remove_stale_temporaries(store.folder.parent)
+        for k in range(n_runs):
+            r = store.load(k, keys)
+            if r is not None:
+                results[k] = r
+        todo = [k for k in range(n_runs) if k not in results]
+        if results:
+            log.info("%s: %d of %d runs found on disk, resuming", label, len(results), n_runs)
+        progress = Progress(n_runs, label, self.stream, done=len(results))
+        if not todo:
+            return results
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+        try:
+            if self.jobs <= 1 or len(todo) == 1 or "fork" not in get_all_start_methods():
+                run = make_run()
+                for k in todo:
+                    results[k] = run(k)
+                    store.save(k, results[k])
+                    progress.update()
+            else:
+                _run_parallel(make_run, self.cells(label, todo), store, results, self.jobs,
+                              progress)
+        finally:
+            signal.signal(signal.SIGTERM, old)
+        return results
+
+
 def run_all(make_run: Callable[[], RunFn], n_runs: int, store: RunStore, keys: list[str],
             jobs: int, label: str = "runs", stream: TextIO | None = None
             ) -> dict[int, dict[str, np.ndarray]]:
-    """Compute every run not yet in ``store``, with ``jobs`` processes; return all runs.
-
-    ``make_run()`` builds, once per process, the function that computes run k. Finished runs
-    are saved as they arrive. On SIGTERM or Ctrl-C the saved runs stay and the error goes up.
-    """
-    results: dict[int, dict[str, np.ndarray]] = {}
-    remove_stale_temporaries(store.folder)
-    remove_stale_temporaries(store.folder.parent)
-    for k in range(n_runs):
-        r = store.load(k, keys)
-        if r is not None:
-            results[k] = r
-    todo = [k for k in range(n_runs) if k not in results]
-    if results:
-        log.info("%s: %d of %d runs found on disk, resuming", label, len(results), n_runs)
-    progress = Progress(n_runs, label, stream, done=len(results))
-    if not todo:
-        return results
-    old = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        if jobs <= 1 or len(todo) == 1 or "fork" not in get_all_start_methods():
-            run = make_run()
-            for k in todo:
-                results[k] = run(k)
-                store.save(k, results[k])
-                progress.update()
-        else:
-            _run_parallel(make_run, todo, store, results, jobs, progress)
-    finally:
-        signal.signal(signal.SIGTERM, old)
-    return results
+    """:meth:`Executor.run` on ``jobs`` processes."""
+    return Executor(jobs, stream=stream).run(make_run, n_runs, store, keys, label)
 
 
-def _run_parallel(make_run, todo, store, results, jobs, progress) -> None:
-    size = max(1, min(25, len(todo) // (jobs * 8)))
-    chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
+def _run_parallel(make_run, cells, store, results, jobs, progress) -> None:
     # fork: workers inherit the world and the hierarchy (and the loaded kernels) for free
     ctx = get_context("fork") if "fork" in get_all_start_methods() else None
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
                                initargs=(make_run, os.getpid()))
     try:
-        pending = {pool.submit(_run_chunk, c) for c in chunks}
+        pending = {pool.submit(_run_cell, c) for c in cells}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:

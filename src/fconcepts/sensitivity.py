@@ -90,11 +90,11 @@ def run_variants(base: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool
     chosen = [v for v in variants(base)
               if groups is None or v.group in groups or v.group == "base"]
     for i, v in enumerate(chosen):
-        folder = Path(out) / base.case / "variants" / f"{i:02d}-{v.group}"
+        folder = Path(out) / base.spec.name / "variants" / f"{i:02d}-{v.group}"
         res = run_case(v.config, folder, jobs=jobs, overwrite=overwrite, figures=False)
         rows = {(r.condition, r.metric): r for r in transfer_metrics(
-            base.case, {c: d["returns"] for c, d in res.data.items()},
-            n_resamples=n_resamples, seed=base.seed)}
+            base.spec.name, {c: d["returns"] for c, d in res.data.items()},
+            n_resamples=n_resamples, seed=base.seeds.bootstrap())}
 
         def triple(metric, rows=rows):
             r = rows[("hierarchy", metric)]
@@ -120,7 +120,7 @@ def _spread(values: list[float]) -> str:
 def write_sensitivity(outcomes: list[Outcome], path: Path) -> None:
     """``sensitivity.md``: a table per group, and the spread over orders and sources."""
     base = outcomes[0].variant.config
-    lines = [f"# {base.case}: sensitivity of the transfer gain", "",
+    lines = [f"# {base.spec.name}: sensitivity of the transfer gain", "",
              f"Each variant: `none` and `hierarchy`, {base.runs} paired runs x {base.episodes} "
              f"episodes, root seed {base.seed}. Gain = `hierarchy` minus `none`; intervals are "
              "bootstrap 95 % intervals over runs. Jumpstart: episodes 1-10; total reward: the "

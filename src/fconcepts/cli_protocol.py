@@ -1,0 +1,283 @@
+"""The one command layer of ``reproduce``, ``compare`` and ``sensitivity``.
+
+Their flags are generated from the configuration dataclasses (:class:`ProtocolConfig`, its
+nested :class:`~fconcepts.learning.LearnerConfig` and
+:class:`~fconcepts.experiments.ConditionParams`): a field becomes ``--kebab-case``, its type
+the flag's parser (``Literal`` gives the choices), and its entry in the class's numpydoc
+``Parameters`` section the help text. A new parameter is one field. The case's world options
+become flags too (``--noise``, ``--map``, ... from the built-in cases' records, and
+``--option NAME=VALUE`` for any case's). Every flag defaults to "not given", so the
+configuration's own defaults (or the case's) apply.
+
+One loop serves the three commands: the configurations the flags name (one per case, or the
+one saved in ``--from``), each run by the command's ``run_case`` through one executor
+(:mod:`fconcepts.runner`), then the command's ``finish``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import re
+import types
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fconcepts import cases
+from fconcepts.errors import InputError, require
+from fconcepts.experiments import ConditionParams, ProtocolConfig
+from fconcepts.learning import LearnerConfig
+
+# fields that are not flags of their own: the positional case, and the nested dataclasses
+# (their fields are flags) and the world options (flags of their own, below)
+_NOT_FLAGS = {"case", "learner", "condition_params", "options"}
+_NESTED = {"learner": LearnerConfig, "condition_params": ConditionParams}
+
+
+def field_help(cls: type) -> dict[str, str]:
+    """Each field's help: its entry in the numpydoc ``Parameters`` section of ``cls``."""
+    doc = cls.__doc__ or ""
+    section = doc.split("Parameters\n", 1)[-1].split("\n    ----------\n", 1)[-1]
+    out: dict[str, str] = {}
+    names: list[str] = []
+    for line in section.splitlines():
+        head = re.match(r"^    (\w[\w, ]*?) : (.*)$", line)
+        if head:
+            names = [n.strip() for n in head.group(1).split(",")]
+            for n in names:
+                out[n] = ""
+        elif line.startswith("        ") and names:
+            for n in names:
+                out[n] = (out[n] + " " + line.strip()).strip()
+        elif line.strip() and not line.startswith(" "):
+            break
+    return out
+
+
+def _plain(text: str) -> str:
+    """Help text without reST markup (``:mod:`x``` and ````x```` become ``x``)."""
+    return re.sub(r"(?::\w+:)?`+([^`]*)`+", r"\1", text)
+
+
+def _number(kind: type, flag: str, low: int | None = None) -> Callable[[str], Any]:
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"{flag} must be {what}, got {text!r}") from None
+        if kind is float and not np.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{flag} must be finite, got {text!r}")
+        if low is not None and v < low:
+            raise argparse.ArgumentTypeError(f"{flag} must be at least {low}, got {v}")
+        return v
+    return parse
+
+
+def _tuple(item: type, flag: str) -> Callable[[str], tuple]:
+    def parse(text: str):
+        parts = [t.strip() for t in text.split(",") if t.strip()]
+        if item is float:
+            try:
+                return tuple(float(t) for t in parts)
+            except ValueError:
+                raise argparse.ArgumentTypeError(
+                    f"{flag} must be comma-separated numbers like 0.3,0.5,0.7, got "
+                    f"{text!r}") from None
+        return tuple(parts)
+    return parse
+
+
+def _flag_spec(name: str, hint: Any) -> dict[str, Any]:
+    """``add_argument`` keywords for a field of type ``hint``."""
+    flag = "--" + name.replace("_", "-")
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):  # X | None
+        hint = next(a for a in args if a is not type(None))
+        args = typing.get_args(hint)
+    origin = typing.get_origin(hint)
+    if origin is typing.Literal:
+        return {"choices": args}
+    if origin is tuple:
+        return {"type": _tuple(args[0], flag), "metavar": "A,B,..."}
+    if hint is bool:
+        return {"type": _bool(flag), "metavar": "{true,false}"}
+    if hint is int:  # counts are at least 1 (the convention of every config); seeds: checked
+        return {"type": _number(int, flag, None if name.endswith("seed") else 1)}  # by it
+    if hint is float:
+        return {"type": _number(float, flag)}
+    return {"type": str}
+
+
+def _bool(flag: str) -> Callable[[str], bool]:
+    def parse(text: str) -> bool:
+        t = text.lower()
+        if t not in ("true", "false", "1", "0", "yes", "no"):
+            raise argparse.ArgumentTypeError(f"{flag} must be true or false, got {text!r}")
+        return t in ("true", "1", "yes")
+    return parse
+
+
+def _config_flags(p: argparse.ArgumentParser, cls: type, skip: set[str],
+                  defaults: dict[str, Any], group_title: str) -> None:
+    group = p.add_argument_group(group_title)
+    helps = field_help(cls)
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        default = defaults.get(f.name, f.default)
+        shown = "" if default is dataclasses.MISSING or default in ((), None) else \
+            f" (default {','.join(map(str, default)) if isinstance(default, tuple) else default})"
+        group.add_argument("--" + f.name.replace("_", "-"), dest=f.name, default=None,
+                           help=_plain(helps.get(f.name, "")) + shown,
+                           **_flag_spec(f.name, hints[f.name]))
+
+
+_OPTION_PARSERS = {"float": float, "str": str, "path": str}
+
+
+def _option_flags(p: argparse.ArgumentParser) -> None:
+    """The world options of the built-in cases as flags, and ``--option NAME=VALUE``."""
+    group = p.add_argument_group("case options (each for the cases that take it)")
+    seen: dict[str, list[str]] = {}
+    specs: dict[str, cases.CaseOption] = {}
+    for name in cases.builtin_names():
+        for opt, spec in cases.get(name).options.items():
+            seen.setdefault(opt, []).append(name)
+            specs.setdefault(opt, spec)
+    for opt, spec in specs.items():
+        kw: dict[str, Any] = {"choices": spec.choices} if spec.choices else \
+            {"type": _number(float, f"--{opt}") if spec.kind == "float" else str}
+        group.add_argument(f"--{opt.replace('_', '-')}", dest=f"option_{opt}", default=None,
+                           metavar=opt.upper(), help=f"{spec.help} ({', '.join(seen[opt])})",
+                           **kw)
+    group.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                       help="a world option of any case, e.g. of your own case's")
+
+
+def add_protocol_arguments(p: argparse.ArgumentParser, defaults: dict[str, Any]) -> None:
+    """The flags of every experiment command, generated from the configuration classes."""
+    p.add_argument("case", nargs="?", help="a case study (" + ", ".join(cases.names())
+                   + "), 'all' for the built-in ones, or your own as module:name")
+    p.add_argument("--jobs", type=_number(int, "--jobs", 1), default=None,
+                   help="processes (default: all cores)")
+    p.add_argument("--out", default=defaults.get("out", "results"),
+                   help=f"output folder (default {defaults.get('out', 'results')})")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace results of other parameters in the output folder")
+    p.add_argument("--from", dest="from_config", metavar="CONFIG",
+                   help="rerun the protocol saved in a config.json")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    _config_flags(p, ProtocolConfig, _NOT_FLAGS, defaults, "protocol")
+    _config_flags(p, LearnerConfig, set(), {}, "learner (both agents; default: the case's "
+                                               "or the paper's)")
+    _config_flags(p, ConditionParams, set(), {}, "condition parameters")
+    _option_flags(p)
+
+
+def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
+    return {f.name: getattr(args, f.name) for f in dataclasses.fields(cls)
+            if f.name not in _NOT_FLAGS and getattr(args, f.name, None) is not None}
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    opts = {k[len("option_"):]: v for k, v in vars(args).items()
+            if k.startswith("option_") and v is not None}
+    for item in args.option:
+        name, eq, value = item.partition("=")
+        require(eq and name, f"--option takes NAME=VALUE, got {item!r}")
+        opts[name.strip().replace("-", "_")] = value
+    return opts
+
+
+def _typed_options(case: cases.Case, opts: dict[str, Any]) -> dict[str, Any]:
+    """``opts`` (strings from ``--option``) read by the kind of each of the case's options."""
+    out = {}
+    for k, v in opts.items():
+        spec = case.options.get(k)
+        if spec is not None and isinstance(v, str):
+            try:
+                v = _OPTION_PARSERS[spec.kind](v)
+            except ValueError:
+                require(False, f"--option {k}: {spec.help} must be a number, got {v!r}")
+        out[k] = v
+    return out
+
+
+def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None = None
+                      ) -> list[ProtocolConfig]:
+    """One protocol per case the flags name (or the one saved in ``--from``)."""
+    if args.from_config:
+        from fconcepts.reproduce import load_config
+
+        return [load_config(Path(args.from_config))]
+    require(args.case is not None, "name a case (" + ", ".join(cases.names()) + ", all, or "
+            "module:name) or pass --from")
+    if args.case != "all" and ":" not in args.case and args.case not in cases.names():
+        raise InputError(f"argument case: invalid choice: {args.case!r} (choose from "
+                         f"{', '.join(cases.names())}, all, or your own case as module:name)")
+    names = cases.builtin_names() if args.case == "all" else (args.case,)
+    given = {**{k: v for k, v in (defaults or {}).items() if k != "out"},
+             **_given(args, ProtocolConfig)}
+    for key in ("thresholds", "concepts"):
+        require(given.get(key) is None or len(names) == 1,
+                f"--{key} needs a single case, not 'all'")
+    learner, params = _given(args, LearnerConfig), _given(args, ConditionParams)
+    opts = _options(args)
+    out = []
+    for name in names:
+        case = cases.get(name)
+        base = case.learner or LearnerConfig()
+        mine = {k: v for k, v in opts.items() if k in case.options}
+        others = sorted(set(opts) - set(case.options))
+        require(not others or len(names) > 1 and all(
+            any(k in cases.get(n).options for n in names) for k in others),
+            f"case {case.name!r} takes no option {', '.join(others)}; its options are "
+            f"{', '.join(case.options) or 'none'}")
+        out.append(ProtocolConfig(
+            case=name, **given, options=_typed_options(case, mine),
+            learner=dataclasses.replace(base, **learner) if learner else None,
+            condition_params=ConditionParams(**params)))
+    return out
+
+
+@dataclass(frozen=True)
+class ExperimentCommand:
+    """An experiment command: its name, defaults, extra flags and what it does per case.
+
+    ``run_case(cfg, args, jobs)`` runs one configuration and returns what ``finish(outs,
+    cfgs, args)`` gathers (or prints).
+    """
+
+    name: str
+    help: str
+    description: str
+    run_case: Callable[[ProtocolConfig, argparse.Namespace, int], Any]
+    defaults: dict[str, Any] = field(default_factory=dict)
+    extra: Callable[[argparse.ArgumentParser], None] | None = None
+    finish: Callable[[list, list[ProtocolConfig], argparse.Namespace], None] | None = None
+
+    def register(self, sub: argparse._SubParsersAction) -> None:
+        """Add the command to the CLI."""
+        p = sub.add_parser(self.name, help=self.help, description=self.description)
+        add_protocol_arguments(p, self.defaults)
+        if self.extra is not None:
+            self.extra(p)
+        p.set_defaults(func=self.run)
+
+    def run(self, args: argparse.Namespace) -> int:
+        """The one loop: every configuration the flags name, then ``finish``."""
+        jobs = args.jobs or os.cpu_count() or 1
+        require(jobs >= 1, f"--jobs must be at least 1, got {jobs}")
+        cfgs = configs_from_args(args, self.defaults)
+        outs = [self.run_case(cfg, args, jobs) for cfg in cfgs]
+        if self.finish is not None:
+            self.finish(outs, cfgs, args)
+        return 0
