@@ -77,6 +77,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 143
 
 
+def parse_list(text: str, flag: str, item: type = float) -> tuple:
+    """A comma-separated flag value (``0.3,0.5,0.7``) as a tuple of ``item`` (every command's
+    list flags, thresholds among them, read through this one parser)."""
+    parts = [t.strip() for t in text.split(",") if t.strip()]
+    if item is not float:
+        return tuple(parts)
+    try:
+        return tuple(float(t) for t in parts)
+    except ValueError:
+        raise InputError(f"{flag} must be comma-separated numbers such as 0.3,0.5,0.7, got "
+                         f"{text!r}") from None
+
+
 _RESUME = "; finished runs are saved, the same command resumes"
 
 

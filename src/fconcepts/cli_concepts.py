@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from fconcepts import concept_files
+from fconcepts.cli import parse_list
 from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
 from fconcepts.errors import InputError, require
 from fconcepts.functional import FunctionalPoints, points_from_arrays, points_from_qtable
@@ -119,14 +120,6 @@ def _with_source(source: str, fn, *args) -> FunctionalPoints:
         raise InputError(f"{source}: {exc}") from None
 
 
-def _parse_thresholds(text: str) -> list[float]:
-    try:
-        return [float(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise InputError(f"--thresholds must be comma-separated numbers such as 0.3,0.5,0.7, "
-                         f"got {text!r}") from None
-
-
 def _load_input(args: argparse.Namespace) -> tuple[FunctionalPoints, list[float] | None, str]:
     if args.example:
         res = resources.files("fconcepts") / "data" / EXAMPLES[args.example]
@@ -152,7 +145,8 @@ def _load_input(args: argparse.Namespace) -> tuple[FunctionalPoints, list[float]
 def _build(args: argparse.Namespace) -> int:
     require(args.thresholds is not None or args.example,
             "--thresholds is required, e.g. --thresholds 0.3,0.5,0.7")
-    thresholds = None if args.thresholds is None else _parse_thresholds(args.thresholds)
+    thresholds = None if args.thresholds is None else \
+        list(parse_list(args.thresholds, "--thresholds"))
     pts, default_thresholds, source = _load_input(args)
     thresholds = default_thresholds if thresholds is None else thresholds
     h = Hierarchy.build(pts, thresholds, algorithm=args.algorithm, order=args.order,

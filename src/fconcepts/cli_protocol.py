@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from fconcepts import cases
+from fconcepts.cli import parse_list
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import ConditionParams, ProtocolConfig
 from fconcepts.learning import LearnerConfig
@@ -82,21 +83,18 @@ def _number(kind: type, flag: str, low: int | None = None) -> Callable[[str], An
 
 def _tuple(item: type, flag: str) -> Callable[[str], tuple]:
     def parse(text: str):
-        parts = [t.strip() for t in text.split(",") if t.strip()]
-        if item is float:
-            try:
-                return tuple(float(t) for t in parts)
-            except ValueError:
-                raise argparse.ArgumentTypeError(
-                    f"{flag} must be comma-separated numbers like 0.3,0.5,0.7, got "
-                    f"{text!r}") from None
-        return tuple(parts)
+        try:
+            return parse_list(text, flag, item)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
     return parse
 
 
-def _flag_spec(name: str, hint: Any) -> dict[str, Any]:
-    """``add_argument`` keywords for a field of type ``hint``."""
+def _flag_spec(name: str, hint: Any, choices: tuple | None = None) -> dict[str, Any]:
+    """``add_argument`` keywords for a field of type ``hint`` (``choices``: its metadata's)."""
     flag = "--" + name.replace("_", "-")
+    if choices is not None:
+        return {"choices": choices}
     args = typing.get_args(hint)
     if typing.get_origin(hint) in (typing.Union, types.UnionType):  # X | None
         hint = next(a for a in args if a is not type(None))
@@ -137,7 +135,7 @@ def _config_flags(p: argparse.ArgumentParser, cls: type, skip: set[str],
             f" (default {','.join(map(str, default)) if isinstance(default, tuple) else default})"
         group.add_argument("--" + f.name.replace("_", "-"), dest=f.name, default=None,
                            help=_plain(helps.get(f.name, "")) + shown,
-                           **_flag_spec(f.name, hints[f.name]))
+                           **_flag_spec(f.name, hints[f.name], f.metadata.get("choices")))
 
 
 _OPTION_PARSERS = {"float": float, "str": str, "path": str}

@@ -10,17 +10,18 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Literal, get_args, get_type_hints
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
 from fconcepts import cases, seeding
 from fconcepts._kernels.evaluation import greedy_rollouts
+from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
 from fconcepts.conditions import CONDITIONS, CaseContext
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
-from fconcepts.hierarchy import Hierarchy
+from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds
 from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner, rng_state
 from fconcepts.perception import Perception
@@ -143,10 +144,11 @@ class ProtocolConfig:
     learner: LearnerConfig | None = None
     options: dict[str, Any] = field(default_factory=dict)
     conditions: tuple[str, ...] = PAPER_CONDITIONS
-    order: Literal["given", "shuffle"] = "given"
-    algorithm: Literal["bsas", "mbsas"] = "bsas"
-    action_values: Literal["inherit", "centre"] = "inherit"
-    concept_uncertainty: Literal["spread", "spread+centre"] = "spread"
+    order: str = field(default="given", metadata={"choices": ORDERS})
+    algorithm: str = field(default="bsas", metadata={"choices": ALGORITHMS})
+    action_values: str = field(default="inherit", metadata={"choices": ACTION_VALUES})
+    concept_uncertainty: str = field(default="spread",
+                                     metadata={"choices": CONCEPT_UNCERTAINTIES})
     transfer_tau: float | None = None
     concepts: str | None = None
     source_seed: int | None = None
@@ -170,19 +172,16 @@ class ProtocolConfig:
                              f"{', '.join(CONDITIONS)}")
         require(len(set(self.conditions)) == len(self.conditions),
                 f"conditions repeat: {self.conditions}")
-        for name in ("order", "algorithm", "action_values", "concept_uncertainty"):
-            choices = get_args(get_type_hints(ProtocolConfig)[name])
-            require(getattr(self, name) in choices,
-                    f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
+        for f in fields(self):  # the fields with choices (their one home is the metadata)
+            choices = f.metadata.get("choices")
+            require(choices is None or getattr(self, f.name) in choices,
+                    f"{f.name} must be one of {', '.join(choices or ())}, got "
+                    f"{getattr(self, f.name)!r}")
         if not self.source_episodes:
             object.__setattr__(self, "source_episodes", spec.source_episodes)
         if not self.thresholds:
             object.__setattr__(self, "thresholds", spec.thresholds)
-        th = tuple(float(t) for t in self.thresholds)
-        require(all(t > 0 for t in th), f"thresholds must be positive, got {th}")
-        require(all(a < b for a, b in zip(th, th[1:], strict=False)),
-                f"thresholds must be strictly increasing, got {th}")
-        object.__setattr__(self, "thresholds", th)
+        object.__setattr__(self, "thresholds", check_thresholds(self.thresholds))
         object.__setattr__(self, "conditions", tuple(self.conditions))
         if self.learner is None:
             object.__setattr__(self, "learner", spec.learner or LearnerConfig())

@@ -153,7 +153,8 @@ def check_thresholds(thresholds: object) -> tuple[float, ...]:
     if isinstance(thresholds, (str, bytes)) or not hasattr(thresholds, "__iter__"):
         raise InputError(f"thresholds must be a list of numbers such as [0.3, 0.5, 0.7], got "
                          f"{thresholds!r}")
-    vals = tuple(check_eps(t, f"thresholds[{i}]") for i, t in enumerate(thresholds))
+    vals = tuple(float(check_eps(t, f"thresholds must be positive finite numbers: thresholds[{i}]"
+                                 )) for i, t in enumerate(thresholds))
     require(len(vals) > 0, "thresholds must not be empty: give one threshold per level, e.g. "
                            "[0.3, 0.5, 0.7]")
     for i in range(1, len(vals)):
