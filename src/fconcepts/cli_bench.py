@@ -1,7 +1,8 @@
-"""``fconcepts bench``: run the benchmarks in the repository's ``benchmarks/`` folder.
+"""``fconcepts bench``: run the benchmarks shipped in :mod:`fconcepts.bench`.
 
-Each ``benchmarks/bench_*.py`` offers ``run(quick: bool) -> list[dict]`` returning records
-``{"name", "value", "unit", "params"}``. With ``--json`` each record is printed as one JSON line.
+Each ``fconcepts/bench/bench_*.py`` offers ``run(quick: bool) -> list[dict]`` returning records
+``{"name", "value", "unit", "params"}``; a folder named by ``$FCONCEPTS_BENCHMARKS`` may add
+``bench_*.py`` files of one's own. With ``--json`` each record is printed as one JSON line.
 Speed is measured here, never in timed tests; figures are best compared as the ratios the
 benchmarks report against a baseline measured in the same run.
 """
@@ -9,23 +10,35 @@ benchmarks report against a baseline measured in the same run.
 from __future__ import annotations
 
 import argparse
+import importlib
 import importlib.util
 import json
 import os
+import pkgutil
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from fconcepts.errors import InputError
 
 
-def benchmarks_dir() -> Path:
-    """The ``benchmarks/`` folder: ``$FCONCEPTS_BENCHMARKS`` or the source checkout's."""
-    env = os.environ.get("FCONCEPTS_BENCHMARKS")
-    path = Path(env) if env else Path(__file__).resolve().parents[2] / "benchmarks"
-    if not path.is_dir():
-        raise InputError(f"benchmarks folder {path} not found: run from a source checkout or "
-                         "set FCONCEPTS_BENCHMARKS to the repository's benchmarks/ folder")
-    return path
+def benchmarks() -> dict[str, Callable[[], object]]:
+    """Name -> loader of every benchmark module: the package's, then ``$FCONCEPTS_BENCHMARKS``'s."""
+    import fconcepts.bench as package
+
+    found: dict[str, Callable[[], object]] = {}
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
+        if info.name.startswith("bench_"):
+            found[info.name] = lambda n=info.name: importlib.import_module(f"fconcepts.bench.{n}")
+    extra = os.environ.get("FCONCEPTS_BENCHMARKS")
+    if extra:
+        folder = Path(extra)
+        if not folder.is_dir():
+            raise InputError(f"FCONCEPTS_BENCHMARKS={extra}: not a folder; point it to a folder "
+                             "of bench_*.py files, or unset it")
+        for path in sorted(folder.glob("bench_*.py")):
+            found[path.stem] = lambda p=path: _load(p)
+    return found
 
 
 def _load(path: Path):
@@ -45,13 +58,13 @@ def _fmt(value: float) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    files = sorted(benchmarks_dir().glob("bench_*.py"))
-    if args.only:
-        files = [f for f in files if args.only in f.stem]
-        if not files:
-            raise InputError(f"no benchmark matches --only {args.only!r}")
-    for path in files:
-        for rec in _load(path).run(quick=args.quick):
+    found = benchmarks()
+    names = [n for n in found if not args.only or args.only in n]
+    if not names:
+        raise InputError(f"no benchmark matches --only {args.only!r}; the benchmarks are "
+                         f"{', '.join(found)}")
+    for name in names:
+        for rec in found[name]().run(quick=args.quick):
             rec = {**rec, "value": float(rec["value"])}
             if args.json:
                 print(json.dumps(rec, default=str), flush=True)
