@@ -4,12 +4,17 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from fconcepts.errors import InputError
 from fconcepts.metrics import (
+    ASYMPTOTE_EPISODES,
+    JUMPSTART_EPISODES,
+    episode_window,
     episodes_to_reach,
     mean_band,
     paired_difference,
     reward_levels,
     threshold_table,
+    window_mean,
 )
 
 
@@ -64,3 +69,14 @@ def test_every_condition_gets_its_own_colour():
     colours = condition_colours(CONDITIONS)
     assert colours["none"] == "tab:gray" and colours["hierarchy"] == "tab:blue"
     assert len(set(colours.values())) == len(CONDITIONS)
+
+
+def test_episode_windows_are_clipped_and_mean_per_run():
+    assert episode_window(500, "jumpstart") == slice(0, JUMPSTART_EPISODES)
+    assert episode_window(500, "asymptote") == slice(500 - ASYMPTOTE_EPISODES, 500)
+    assert episode_window(4, "jumpstart") == slice(0, 4) == episode_window(4, "asymptote")
+    x = np.arange(2 * 60, dtype=float).reshape(2, 60)
+    np.testing.assert_array_equal(window_mean(x, "jumpstart"), [4.5, 64.5])
+    np.testing.assert_array_equal(window_mean(x, "asymptote"), [34.5, 94.5])
+    with pytest.raises(InputError, match="window must be one of"):
+        episode_window(10, "middle")

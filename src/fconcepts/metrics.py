@@ -166,8 +166,48 @@ def paired_difference(a: np.ndarray, b: np.ndarray,
 
 # ---- transfer metrics (Taylor and Stone 2009), with bootstrap intervals over runs -----------
 
-JUMPSTART_EPISODES = 10
-ASYMPTOTE_EPISODES = 50
+JUMPSTART_EPISODES = 10  # "the beginning episodes": the jumpstart window, from the first
+ASYMPTOTE_EPISODES = 50  # the asymptote window, up to the last episode
+WINDOWS = ("jumpstart", "asymptote")
+
+
+def episode_window(n_episodes: int, window: str) -> slice:
+    """The episodes of a window, clipped to ``n_episodes``.
+
+    Parameters
+    ----------
+    n_episodes : int
+        Episodes per run.
+    window : {"jumpstart", "asymptote"}
+        The first :data:`JUMPSTART_EPISODES` episodes, or the last :data:`ASYMPTOTE_EPISODES`.
+
+    Returns
+    -------
+    slice
+        ``slice(0, j)`` or ``slice(n_episodes - a, n_episodes)`` (at most all episodes).
+    """
+    require(window in WINDOWS, f"window must be one of {WINDOWS}, got {window!r}")
+    if window == "jumpstart":
+        return slice(0, min(JUMPSTART_EPISODES, n_episodes))
+    return slice(n_episodes - min(ASYMPTOTE_EPISODES, n_episodes), n_episodes)
+
+
+def window_mean(x: np.ndarray, window: str) -> np.ndarray:
+    """Each run's mean over a window of episodes (see :func:`episode_window`).
+
+    Parameters
+    ----------
+    x : ndarray of shape (n_runs, n_episodes)
+        Per-run values, one row a run.
+    window : {"jumpstart", "asymptote"}
+        Which window.
+
+    Returns
+    -------
+    ndarray of shape (n_runs,)
+    """
+    x = np.asarray(x)
+    return x[:, episode_window(x.shape[1], window)].mean(axis=1)
 
 
 def bootstrap_ci(data: np.ndarray, statistic, n_resamples: int = 2000, seed: int = 0,
@@ -270,8 +310,7 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
     """
     base = returns[baseline]
     n_ep = base.shape[1]
-    j = min(JUMPSTART_EPISODES, n_ep)
-    a = min(ASYMPTOTE_EPISODES, n_ep)
+    base_first, base_last = window_mean(base, "jumpstart"), window_mean(base, "asymptote")
     targets = reward_levels(base.mean(axis=0), levels)
     base_area = base.sum(axis=1)
     floor_area = base.mean(axis=0).min() * n_ep  # the transfer ratio's floor, fixed
@@ -286,13 +325,13 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
 
     base_boot = np.array([curve_figure(base, i) for i in boot_idx])
     for name, x in returns.items():
-        first = x[:, :j].mean(axis=1) - base[:, :j].mean(axis=1)
-        last = x[:, -a:].mean(axis=1)
+        x_first = window_mean(x, "jumpstart")
+        first = x_first - base_first
+        last = window_mean(x, "asymptote")
         area = x.sum(axis=1)
         is_base = name == baseline
-        p_first = None if is_base else paired_difference(x[:, :j].mean(axis=1),
-                                                         base[:, :j].mean(axis=1)).p_value
-        p_last = None if is_base else paired_difference(last, base[:, -a:].mean(axis=1)).p_value
+        p_first = None if is_base else paired_difference(x_first, base_first).p_value
+        p_last = None if is_base else paired_difference(last, base_last).p_value
         p_area = None if is_base else paired_difference(area, base_area).p_value
         for metric, values, p in (("jumpstart", first, p_first), ("asymptotic", last, p_last),
                                   ("total_reward", area, p_area)):

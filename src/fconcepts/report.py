@@ -8,15 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from fconcepts.experiments import PAPER_CONCEPTS, PAPER_POINTS
-from fconcepts.metrics import paired_difference, threshold_table
+from fconcepts.metrics import episode_window, paired_difference, threshold_table, window_mean
 from fconcepts.runner import atomic_write_text
-
-EARLY = 10  # "the beginning episodes": the jumpstart window
-LATE = 50  # the asymptote window
-
-
-def _window(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    return x[:, lo:hi].mean(axis=1)
 
 
 def _fmt_ep(e: int) -> str:
@@ -70,18 +63,17 @@ def claim_section(result, tab) -> list[str]:
     if "hierarchy" not in d or "none" not in d:
         return ["(the claim needs both conditions `none` and `hierarchy`)"]
     a, b = d["hierarchy"]["returns"], d["none"]["returns"]
-    n_ep = a.shape[1]
-    early = paired_difference(_window(a, 0, min(EARLY, n_ep)), _window(b, 0, min(EARLY, n_ep)))
-    late_lo = max(0, n_ep - LATE)
-    late = paired_difference(_window(a, late_lo, n_ep), _window(b, late_lo, n_ep))
+    first, last = (episode_window(a.shape[1], w) for w in ("jumpstart", "asymptote"))
+    early = paired_difference(window_mean(a, "jumpstart"), window_mean(b, "jumpstart"))
+    late = paired_difference(window_mean(a, "asymptote"), window_mean(b, "asymptote"))
     per_level, lower, higher = _verdict_thresholds(tab, "hierarchy", "none")
     raises = early.low > 0
     lines = [
-        f"- Mean return over episodes 1-{min(EARLY, n_ep)}: with transfer "
+        f"- Mean return over episodes 1-{first.stop}: with transfer "
         f"{early.mean_a:.2f}, without {early.mean_b:.2f}; paired difference "
         f"{early.diff:+.2f} [95% CI {early.low:+.2f}, {early.high:+.2f}], paired t-test "
         f"p = {early.p_value:.3g} ({early.n} paired runs).",
-        f"- Mean return over the last {n_ep - late_lo} episodes: with transfer "
+        f"- Mean return over the last {last.stop - last.start} episodes: with transfer "
         f"{late.mean_a:.2f}, without {late.mean_b:.2f}; difference {late.diff:+.2f} "
         f"[{late.low:+.2f}, {late.high:+.2f}], p = {late.p_value:.3g}.",
         "- Episodes to reach each level, transfer against none: " + "; ".join(per_level) + ".",
