@@ -16,7 +16,10 @@ A case is found by :func:`get`:
 - a name given to :func:`register` in this process.
 
 A new world is its own module plus one :func:`register` call (or one entry in
-:data:`BUILTIN`).
+:data:`BUILTIN`). :func:`register_envs` registers the cases' Gymnasium envs (``import
+fconcepts`` registers the built-in ones from :data:`BUILTIN_ENVS`, without importing the world
+modules); :func:`reward_scale_warning` says when a world's rewards make a learner's softmax
+temperatures meaningless.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from fconcepts.errors import InputError, require
+from fconcepts.reward_scale import reward_scale_warning  # noqa: F401  (part of this API)
 
 if TYPE_CHECKING:
     from fconcepts.learning import LearnerConfig
@@ -42,6 +46,21 @@ BUILTIN = {
     "gridworld": "fconcepts.worlds.gridworld:CASE",
     "taxi": "fconcepts.worlds.taxi:CASE",
 }
+#: The built-in cases' Gymnasium envs, id -> entry point, as their records' ``env_id`` and
+#: ``env_entry_point`` say (a test checks): ``import fconcepts`` registers them from here, so
+#: that it imports no world module.
+BUILTIN_ENVS = {
+    "fconcepts/GridWorld-v0": "fconcepts.worlds.gridworld:GridWorldEnv",
+    "fconcepts/Taxi-v0": "fconcepts.worlds.taxi:TaxiEnv",
+}
+#: The env of a case without an env class of its own: the case's world through a perception.
+GENERIC_ENV = "fconcepts.worlds.gym_env:CaseEnv"
+#: Truncation of the registered envs: the learner's step cap (SPEC 2), unless the case's own
+#: learner has another.
+MAX_EPISODE_STEPS = 1000
+#: How a command-line value of each kind of option is read (see :meth:`CaseOption.parse`).
+OPTION_KINDS = ("float", "int", "bool", "str", "path")
+_TRUE, _FALSE = ("true", "yes", "1", "on"), ("false", "no", "0", "off")
 
 
 @dataclass(frozen=True)
@@ -56,14 +75,59 @@ class CaseOption:
         The ``build`` parameter it sets (default: the option's own name).
     choices : tuple, optional
         The values allowed.
-    kind : {"float", "str", "path"}
-        How a command-line value is read.
+    kind : {"float", "int", "bool", "str", "path"}
+        How a command-line value is read (:meth:`parse`).
     """
 
     help: str
     param: str | None = None
     choices: tuple[Any, ...] | None = None
     kind: str = "str"
+
+    def __post_init__(self) -> None:
+        require(self.kind in OPTION_KINDS,
+                f"option kind must be one of {OPTION_KINDS}, got {self.kind!r}")
+
+    def parse(self, text: str, name: str = "option") -> Any:
+        """A command-line value as the option's kind: a number, a bool (true/false, yes/no,
+        1/0, on/off) or the string itself; ``name`` is named in the error."""
+        if self.kind in ("str", "path") or not isinstance(text, str):
+            return text
+        if self.kind == "bool":
+            word = text.strip().lower()
+            require(word in _TRUE + _FALSE, f"{name} must be true or false, got {text!r}")
+            return word in _TRUE
+        try:
+            return int(text) if self.kind == "int" else float(text)
+        except ValueError:
+            what = "an integer" if self.kind == "int" else "a number"
+            raise InputError(f"{name} must be {what}, got {text!r}") from None
+
+
+@dataclass(frozen=True)
+class Drawing:
+    """How a case is drawn: ``worlds show --png``, the report's ``map.png`` and the envs'
+    ``rgb_array`` frames (:mod:`fconcepts.worlds.render` lays the panels out). The functions
+    import matplotlib only when called.
+
+    Parameters
+    ----------
+    world : callable
+        ``world(state, ax, **build_kwargs) -> Axes``: the world with the agent in ``state``.
+    view : callable, optional
+        ``view(state, ax, **build_kwargs) -> Axes``: the target's reading of ``state``, drawn
+        beside the world (None: the world alone).
+    default_state : callable, optional
+        ``default_state(**build_kwargs) -> int``: the state drawn when none is chosen (None:
+        the first state of the start distribution).
+    height : float
+        The figure's height in inches (room for captions under the panels).
+    """
+
+    world: Callable[..., Any]
+    view: Callable[..., Any] | None = None
+    default_state: Callable[..., int] | None = None
+    height: float = 4.6
 
 
 @dataclass(frozen=True)
@@ -77,6 +141,8 @@ class Case:
         Its name on the command line and in results.
     description : str
         One line for ``fconcepts worlds list``.
+    title : str, optional
+        How prose names it ("the grid world"); default ``case '<name>'``.
     build : callable
         ``build(**options) -> (world, {"source": Perception, "target": Perception})``; its
         keyword defaults are the options' defaults (one home for each default).
@@ -99,19 +165,22 @@ class Case:
         (e.g. ``"Fig. 6"``, ``"Table 1"``), named in reports.
     text : callable, optional
         ``text(state, **build_kwargs) -> str``: the world as text with the agent in world state
-        ``state`` (None: no agent), for ``fconcepts worlds show``.
-    draw : callable, optional
-        ``draw(path, state, **build_kwargs) -> Path``: a PNG of the world (and the target's
-        view), for ``worlds show --png`` and the report's ``map.png``.
+        ``state`` (None: no agent), for ``fconcepts worlds show`` and the envs' ``ansi`` mode.
+    draw : Drawing, optional
+        How the world (and the target's view) is drawn; None: no picture.
     concept_figures : bool
         Whether the report draws the 3-D functional-point figures (three actions only).
     env_id : str, optional
-        Its Gymnasium id (``fconcepts/Taxi-v0``), if it is registered as an env.
+        Its Gymnasium id (``fconcepts/Taxi-v0``), if it is registered as an env
+        (:func:`register_envs`).
+    env_entry_point : str, optional
+        ``"module:Class"`` of its env; None: :data:`GENERIC_ENV` over this record.
     """
 
     name: str
     description: str
     build: Callable[..., tuple[FiniteWorld, dict[str, Perception]]]
+    title: str = ""
     options: dict[str, CaseOption] = field(default_factory=dict)
     thresholds: tuple[float, ...] = (0.05, 0.1, 0.2, 0.4, 0.8)
     source_episodes: int = 5000
@@ -122,9 +191,10 @@ class Case:
     paper_figure: str | None = None
     paper_table: str | None = None
     text: Callable[..., str] | None = None
-    draw: Callable[..., Any] | None = None
+    draw: Drawing | None = None
     concept_figures: bool = False
     env_id: str | None = None
+    env_entry_point: str | None = None
 
     def __post_init__(self) -> None:
         require(isinstance(self.name, str) and self.name and ":" not in self.name,
@@ -137,6 +207,12 @@ class Case:
         require(len(self.thresholds) >= 1, f"case {self.name!r} needs default thresholds")
         require(int(self.source_episodes) >= 1,
                 f"case {self.name!r}: source_episodes must be >= 1")
+        require(self.draw is None or isinstance(self.draw, Drawing),
+                f"case {self.name!r}: draw must be a fconcepts.cases.Drawing or None")
+        require(self.learner is None or hasattr(self.learner, "temperature"),
+                f"case {self.name!r}: learner must be a fconcepts.learning.LearnerConfig")
+        if not self.title:
+            object.__setattr__(self, "title", f"case {self.name!r}")
 
     def defaults(self) -> dict[str, Any]:
         """Every option with its default (the ``build`` function's keyword default)."""
@@ -148,8 +224,9 @@ class Case:
         return out
 
     def resolve(self, options: dict[str, Any] | None = None) -> dict[str, Any]:
-        """``options`` checked against the case's and completed with the defaults."""
-        options = dict(options or {})
+        """``options`` checked against the case's and completed with the defaults; an option
+        may also be named by its ``build`` parameter (``map_path`` for ``map``)."""
+        options = self._by_option_name(options or {})
         unknown = sorted(set(options) - set(self.options))
         require(not unknown, f"case {self.name!r} takes no option {', '.join(unknown)}; its "
                              f"options are {', '.join(self.options) or 'none'}")
@@ -158,6 +235,19 @@ class Case:
             require(choices is None or value is None or value in choices,
                     f"case {self.name!r}: {opt} must be one of {choices}, got {value!r}")
         return {**self.defaults(), **{k: v for k, v in options.items() if v is not None}}
+
+    def _by_option_name(self, options: dict[str, Any]) -> dict[str, Any]:
+        alias = {spec.param: opt for opt, spec in self.options.items()
+                 if spec.param and spec.param not in self.options}
+        out: dict[str, Any] = {}
+        for key, value in options.items():
+            opt = alias.get(key, key)
+            if opt in out and value is None:  # None: the default, as if not given
+                continue
+            require(out.get(opt) is None, f"case {self.name!r}: option {opt} given twice (as "
+                                          f"{opt} and as {key})")
+            out[opt] = value
+        return out
 
     def build_kwargs(self, options: dict[str, Any] | None = None) -> dict[str, Any]:
         """The keyword arguments of ``build`` (and of ``text`` and ``draw``) for ``options``
@@ -238,3 +328,40 @@ def names() -> tuple[str, ...]:
 def builtin_names() -> tuple[str, ...]:
     """The built-in cases (what ``all`` runs)."""
     return tuple(BUILTIN)
+
+
+# -- Gymnasium envs ---------------------------------------------------------------------------
+
+def env_registration(case: str | Case) -> dict[str, Any] | None:
+    """The keywords of ``gymnasium.register`` for ``case``'s env (None: it has no env id)."""
+    case = get(case)
+    if case.env_id is None:
+        return None
+    steps = case.learner.max_steps if case.learner is not None else MAX_EPISODE_STEPS
+    if case.env_entry_point is not None:
+        return {"id": case.env_id, "entry_point": case.env_entry_point,
+                "max_episode_steps": steps}
+    return {"id": case.env_id, "entry_point": GENERIC_ENV, "kwargs": {"case": case},
+            "max_episode_steps": steps}
+
+
+def register_envs(*more: str | Case) -> tuple[str, ...]:
+    """Register with Gymnasium the built-in cases' envs (:data:`BUILTIN_ENVS`, string entry
+    points: no world module is imported), those of the cases :func:`register` was given, and
+    those of ``more`` (names or cases); ids already registered are left alone.
+
+    Returns
+    -------
+    tuple of str
+        The env ids of every case named (built-in, registered, given).
+    """
+    import gymnasium as gym
+
+    specs = [{"id": i, "entry_point": ep, "max_episode_steps": MAX_EPISODE_STEPS}
+             for i, ep in BUILTIN_ENVS.items()]
+    specs += [s for c in (*_REGISTRY.values(), *more) if (s := env_registration(c))]
+    for spec in specs:
+        if spec["id"] not in gym.registry:
+            gym.register(**spec)
+    return tuple(dict.fromkeys(s["id"] for s in specs))
+

@@ -1,41 +1,47 @@
-"""Worlds: finite MDPs stored as outcome tables, and the paper's case studies.
+"""Worlds: finite MDPs stored as outcome tables, and the case studies built on them.
 
-``make_case(name)`` gives a case study as ``(world, {"source": ..., "target": ...})`` and
-``make_world(name)`` its world alone, for ``name`` in :data:`WORLD_NAMES`. Importing this
-package registers the Gymnasium envs ``fconcepts/GridWorld-v0`` and ``fconcepts/Taxi-v0``.
+``make_case(name, **options)`` gives a case study of the registry (:mod:`fconcepts.cases`) as
+``(world, {"source": ..., "target": ...})`` and ``make_world(name)`` its world alone; ``name``
+is a built-in case (:data:`WORLD_NAMES`), an installed one, or ``module:name``. Importing
+this package (like ``import fconcepts``) registers the cases' Gymnasium envs
+(``fconcepts/GridWorld-v0``, ``fconcepts/Taxi-v0``).
 """
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
 from typing import Any
 
-from fconcepts.errors import require
+from fconcepts import cases
+from fconcepts.errors import InputError
 from fconcepts.perception import Perception
 from fconcepts.worlds.base import FiniteWorld
 from fconcepts.worlds.gridworld import GridMap, GridRewards, gridworld_case, load_map
 from fconcepts.worlds.gym_bridge import world_from_gymnasium
-from fconcepts.worlds.gym_env import ENV_IDS, FiniteWorldEnv, register_envs
+from fconcepts.worlds.gym_env import ENV_IDS, CaseEnv, FiniteWorldEnv, register_envs
 from fconcepts.worlds.taxi import taxi_case
 
 __all__ = [
-    "ENV_IDS", "WORLD_NAMES", "FiniteWorld", "FiniteWorldEnv", "GridMap", "GridRewards",
-    "gridworld_case", "load_map", "make_case", "make_world", "register_envs", "taxi_case",
-    "world_from_gymnasium",
+    "ENV_IDS", "WORLD_NAMES", "CaseEnv", "FiniteWorld", "FiniteWorldEnv", "GridMap",
+    "GridRewards", "gridworld_case", "load_map", "make_case", "make_world", "register_envs",
+    "taxi_case", "world_from_gymnasium",
 ]
 
-_CASES: dict[str, Callable[..., tuple[FiniteWorld, dict[str, Perception]]]] = {
-    "gridworld": gridworld_case,
-    "taxi": taxi_case,
-}
-#: Names accepted by :func:`make_case` and :func:`make_world`.
-WORLD_NAMES = tuple(_CASES)
+#: The built-in cases (:func:`fconcepts.cases.builtin_names`); :func:`make_case` also takes
+#: installed ones and ``module:name``.
+WORLD_NAMES = cases.builtin_names()
 
 
-def make_case(name: str, **kwargs: Any) -> tuple[FiniteWorld, dict[str, Perception]]:
-    """A case study by name: ``"gridworld"`` (:func:`gridworld_case`) or ``"taxi"``
-    (:func:`taxi_case`), with that function's keyword arguments.
+def make_case(name: str | cases.Case, **options: Any
+              ) -> tuple[FiniteWorld, dict[str, Perception]]:
+    """A case study by name (:func:`fconcepts.cases.get`), with its world options.
+
+    Parameters
+    ----------
+    name : str or Case
+        ``"gridworld"``, ``"taxi"``, an installed case, or ``module:name``.
+    **options
+        The case's world options by option name (``map``, ``noise``, ``rewards``) or by
+        ``build`` parameter (``map_path``); the others keep the case's defaults.
 
     Returns
     -------
@@ -43,17 +49,19 @@ def make_case(name: str, **kwargs: Any) -> tuple[FiniteWorld, dict[str, Percepti
     perceptions : dict of str to Perception
         ``{"source": ..., "target": ...}``.
     """
-    require(name in _CASES, f"world must be one of {WORLD_NAMES}, got {name!r}")
-    known = inspect.signature(_CASES[name]).parameters
-    unknown = sorted(set(kwargs) - set(known))
-    require(not unknown, f"world {name!r} takes no option {', '.join(unknown)}; its options "
-                         f"are {', '.join(known)}")
-    return _CASES[name](**kwargs)
+    try:
+        case = cases.get(name)
+    except InputError:
+        if isinstance(name, str) and ":" not in name:
+            raise InputError(f"world must be one of {', '.join(cases.names())}, or your own "
+                             f"case as module:name; got {name!r}") from None
+        raise  # module:name: the registry's message says what is missing
+    return case.make(**options)
 
 
-def make_world(name: str, **kwargs: Any) -> FiniteWorld:
+def make_world(name: str | cases.Case, **options: Any) -> FiniteWorld:
     """The world of :func:`make_case` alone."""
-    return make_case(name, **kwargs)[0]
+    return make_case(name, **options)[0]
 
 
 register_envs()

@@ -19,21 +19,21 @@ holds the heading code instead (paper: entry (3, 3), 1-based).
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
-from functools import cached_property
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from fconcepts.errors import InputError, require
+from fconcepts.errors import require
 from fconcepts.perception import Perception
 from fconcepts.worlds.base import FiniteWorld
+from fconcepts.worlds.gridmap import MOVE, GridMap, load_map
+from fconcepts.worlds.gym_env import CaseEnv
 
 __all__ = [
-    "ACTION_NAMES", "FORWARD", "HEADINGS", "TURN_LEFT", "TURN_RIGHT",
-    "GridMap", "GridRewards", "gridworld_case", "gridworld_text", "gridworld_world",
+    "ACTION_NAMES", "CASE", "FORWARD", "HEADINGS", "TURN_LEFT", "TURN_RIGHT",
+    "GridMap", "GridRewards", "GridWorldEnv", "default_state", "gridworld_case",
+    "gridworld_text", "gridworld_world",
     "load_map", "source_perception", "target_perception", "target_view",
 ]
 
@@ -41,8 +41,6 @@ FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
 ACTION_NAMES = ("forward", "turn left", "turn right")
 HEADINGS = ("north", "east", "south", "west")  # clockwise, so turning right is h + 1
 ARROWS = "^>v<"
-_MOVE = ((-1, 0), (0, 1), (1, 0), (0, -1))  # (drow, dcol) of a forward move per heading
-_SYMBOLS = {"#": True, ".": False, "G": False}
 VIEW_RADIUS = 2  # the target's view is (2 * VIEW_RADIUS + 1) squared = 5x5
 
 
@@ -64,186 +62,6 @@ class GridRewards:
     bump: float = -10.0
     goal: float = 100.0
 
-
-@dataclass(frozen=True, eq=False)
-class GridMap:
-    """A validated grid-world map.
-
-    Parameters
-    ----------
-    obstacle : ndarray of shape (H, W), bool
-        True where a cell is an obstacle.
-    goal : tuple of int
-        The goal cell as ``(row, col)``.
-    name : str
-        A label used in reports (the file name for loaded maps).
-    """
-
-    obstacle: np.ndarray
-    goal: tuple[int, int]
-    name: str = "map"
-
-    def __post_init__(self) -> None:
-        obs = np.array(self.obstacle, dtype=bool)
-        require(obs.ndim == 2 and obs.size >= 1, f"map must be a non-empty 2-d grid, got shape "
-                                                 f"{obs.shape}")
-        goal = (int(self.goal[0]), int(self.goal[1]))
-        require(0 <= goal[0] < obs.shape[0] and 0 <= goal[1] < obs.shape[1] and not obs[goal],
-                f"map {self.name!r}: goal {goal} must be a free cell inside the {obs.shape} grid")
-        obs.setflags(write=False)
-        object.__setattr__(self, "obstacle", obs)
-        object.__setattr__(self, "goal", goal)
-        _check_reachable(obs, goal, self.name)
-
-    # ------------------------------------------------------------------ parsing
-    @classmethod
-    def from_text(cls, text: str, name: str = "map") -> GridMap:
-        """Parse an ASCII map: ``#`` obstacle, ``.`` free, ``G`` the one goal.
-
-        Trailing whitespace on a line and blank lines before and after the map are ignored.
-
-        Parameters
-        ----------
-        text : str
-            The map, one line per row, north at the top.
-        name : str
-            A label used in reports and error messages.
-
-        Returns
-        -------
-        GridMap
-        """
-        lines = [ln.rstrip() for ln in text.splitlines()]
-        while lines and not lines[-1]:
-            lines.pop()
-        while lines and not lines[0]:
-            lines.pop(0)
-        require(bool(lines), f"map {name!r} is empty: give rows of '#' (obstacle), '.' (free) "
-                             "and one 'G' (goal)")
-        width = len(lines[0])
-        for r, ln in enumerate(lines):
-            require(len(ln) == width, f"map {name!r} is ragged: row {r} has {len(ln)} cells, "
-                                      f"row 0 has {width}; all rows must have the same length")
-            for c, ch in enumerate(ln):
-                require(ch in _SYMBOLS, f"map {name!r}, row {r}, column {c}: unknown character "
-                                        f"{ch!r}; use '#' obstacle, '.' free, 'G' goal")
-        goals = [(r, c) for r, ln in enumerate(lines) for c, ch in enumerate(ln) if ch == "G"]
-        require(len(goals) >= 1, f"map {name!r} has no goal: mark exactly one cell 'G'")
-        require(len(goals) == 1, f"map {name!r} has {len(goals)} goals at (row, col) "
-                                 f"{', '.join(map(str, goals))}: mark exactly one cell 'G'")
-        obstacle = np.array([[_SYMBOLS[ch] for ch in ln] for ln in lines], dtype=bool)
-        return cls(obstacle, goals[0], name)
-
-    def to_text(self) -> str:
-        """The map as ASCII text (the format :meth:`from_text` reads), one line per row."""
-        rows = [["#" if o else "." for o in row] for row in self.obstacle]
-        rows[self.goal[0]][self.goal[1]] = "G"
-        return "\n".join("".join(row) for row in rows)
-
-    # ------------------------------------------------------------------ state encoding
-    @property
-    def shape(self) -> tuple[int, int]:
-        """``(H, W)``: number of rows and columns."""
-        return (int(self.obstacle.shape[0]), int(self.obstacle.shape[1]))
-
-    @property
-    def n_cells(self) -> int:
-        """Number of free cells, the goal included."""
-        return int((~self.obstacle).sum())
-
-    @property
-    def n_states(self) -> int:
-        """Number of world states, ``4 * n_cells``."""
-        return 4 * self.n_cells
-
-    @cached_property
-    def cells(self) -> np.ndarray:
-        """The free cells in state order as ``(row, col)``, shape (n_cells, 2)."""
-        cells = np.argwhere(~self.obstacle)
-        cells.setflags(write=False)
-        return cells
-
-    @cached_property
-    def cell_index(self) -> np.ndarray:
-        """Free-cell number of each cell, -1 at obstacles, shape (H, W), int64."""
-        index = np.full(self.shape, -1, dtype=np.int64)
-        index[~self.obstacle] = np.arange(self.n_cells)
-        index.setflags(write=False)
-        return index
-
-    def encode(self, x: int, y: int, heading: int) -> int:
-        """World state of the agent at column ``x``, row ``y`` facing ``heading`` (0..3)."""
-        H, W = self.shape
-        if not (0 <= x < W and 0 <= y < H and 0 <= heading < 4):
-            raise InputError(f"(x, y, heading) = ({x}, {y}, {heading}) outside the {W}x{H} "
-                             "grid or heading not in 0..3")
-        cell = int(self.cell_index[y, x])
-        require(cell >= 0, f"cell (x, y) = ({x}, {y}) is an obstacle, not a state")
-        return 4 * cell + heading
-
-    def decode(self, s: int) -> tuple[int, int, int]:
-        """``(x, y, heading)`` of world state ``s``."""
-        if not 0 <= s < self.n_states:
-            raise InputError(f"world state {s} out of range [0, {self.n_states})")
-        row, col = self.cells[s // 4]
-        return int(col), int(row), int(s % 4)
-
-    def goal_states(self) -> np.ndarray:
-        """The four world states at the goal cell (headings 0..3), shape (4,)."""
-        return 4 * int(self.cell_index[self.goal]) + np.arange(4)
-
-    def is_obstacle(self, row: int, col: int) -> bool:
-        """Whether cell ``(row, col)`` is an obstacle or outside the grid."""
-        H, W = self.shape
-        return not (0 <= row < H and 0 <= col < W) or bool(self.obstacle[row, col])
-
-
-def _check_reachable(obstacle: np.ndarray, goal: tuple[int, int], name: str = "map") -> None:
-    """Require that every free cell can reach the goal (4-neighbour moves)."""
-    H, W = obstacle.shape
-    require(int((~obstacle).sum()) >= 2,
-            f"map {name!r} needs at least one free cell '.' besides the goal")
-    seen = np.zeros_like(obstacle)
-    seen[goal] = True
-    queue = deque([goal])
-    while queue:
-        r, c = queue.popleft()
-        for dr, dc in _MOVE:
-            rr, cc = r + dr, c + dc
-            if 0 <= rr < H and 0 <= cc < W and not obstacle[rr, cc] and not seen[rr, cc]:
-                seen[rr, cc] = True
-                queue.append((rr, cc))
-    require(int(seen.sum()) > 1, f"map {name!r}: goal at (row, col) = {goal} is enclosed: it "
-                                 "has no free neighbour cell; open one of its neighbours")
-    cut = np.argwhere(~obstacle & ~seen)
-    shown = ", ".join(str((int(r), int(c))) for r, c in cut[:8])
-    require(cut.size == 0, f"map {name!r}: {len(cut)} free cells cannot reach the goal, e.g. "
-                           f"(row, col) {shown}; make them obstacles '#' or open a path")
-
-
-def load_map(map_path: str | Path | None = None) -> GridMap:
-    """Load a map file, or the package's default map when ``map_path`` is None.
-
-    Parameters
-    ----------
-    map_path : str or Path, optional
-        A text file in the format of :meth:`GridMap.from_text`.
-
-    Returns
-    -------
-    GridMap
-    """
-    if map_path is None:
-        text = resources.files("fconcepts.worlds").joinpath("maps/default.txt").read_text()
-        return GridMap.from_text(text, "default")
-    path = Path(map_path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise InputError(f"map file {str(path)!r} not found; give an existing --map file") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"map file {str(path)!r} cannot be read as UTF-8 text: {exc}") from exc
-    return GridMap.from_text(text, path.name)
 
 
 def gridworld_tables(grid: GridMap, rewards: GridRewards = GridRewards()
@@ -275,7 +93,7 @@ def gridworld_tables(grid: GridMap, rewards: GridRewards = GridRewards()
             continue
         ns[s, TURN_LEFT] = s - h + (h + 3) % 4
         ns[s, TURN_RIGHT] = s - h + (h + 1) % 4
-        dr, dc = _MOVE[h]
+        dr, dc = MOVE[h]
         row, col = y + dr, x + dc
         if grid.is_obstacle(row, col):
             ns[s, FORWARD], rw[s, FORWARD] = s, rewards.bump
@@ -381,39 +199,121 @@ def gridworld_text(grid: GridMap, s: int | None = None) -> str:
     return "\n".join("".join(r) for r in rows)
 
 
+def default_state(grid: GridMap) -> int:
+    """The state a picture shows when none is chosen: the first free cell of the lowest row,
+    facing north."""
+    free = [(int(r), int(c)) for r, c in grid.cells if (r, c) != grid.goal]
+    lowest = max(r for r, _ in free)
+    col = min(c for r, c in free if r == lowest)
+    return grid.encode(col, lowest, 0)
+
+
 # -- the case study (its one registration: fconcepts.cases.BUILTIN names it) -----------------
 
 def _text(state: int | None = None, map_path: str | Path | None = None, **_) -> str:
-    return gridworld_text(load_map(map_path), state)
+    """The map, a line on its size and goal, and the agent's position and heading."""
+    grid = load_map(map_path)
+    (H, W), (gr, gc) = grid.shape, grid.goal
+    lines = [gridworld_text(grid, state), f"map {grid.name!r} ({H} rows x {W} columns, "
+             f"{grid.n_cells} free cells, goal at (x, y) = ({gc}, {gr}))"]
+    if state is not None:
+        x, y, h = grid.decode(state)
+        lines.append(f"x={x} y={y} heading={HEADINGS[h]}")
+    return "\n".join(lines)
 
 
-def _draw(path: str | Path, state: int | None = None, map_path: str | Path | None = None,
-          **_):
-    from fconcepts.worlds.render import save_gridworld_png  # matplotlib only when drawing
+def _draw_world(state: int, ax, map_path: str | Path | None = None, **_):
+    from fconcepts.worlds.render import draw_gridworld  # matplotlib only when drawing
 
-    return save_gridworld_png(load_map(map_path), path, state)
+    return draw_gridworld(load_map(map_path), state, ax)
+
+
+def _draw_view(state: int, ax, map_path: str | Path | None = None, **_):
+    from fconcepts.worlds.render import draw_gridworld_view  # matplotlib only when drawing
+
+    return draw_gridworld_view(load_map(map_path), state, ax)
 
 
 def _case():
-    from fconcepts.cases import Case, CaseOption
+    from fconcepts.cases import Case, CaseOption, Drawing
 
     return Case(
         name="gridworld",
         description="paper 7.1: forward/turn left/turn right to the goal on an ASCII map",
+        title="the grid world",
         build=gridworld_case,
         options={"map": CaseOption("grid-world map file ('#' obstacle, '.' free, 'G' goal; "
                                    "default: the package's map)", param="map_path",
                                    kind="path"),
-                 "noise": CaseOption("action noise in [0, 1)", kind="float")},
+                 "noise": CaseOption("action noise in [0, 1)", kind="float"),
+                 "rewards": CaseOption("reward preset ('paper'; from Python also a "
+                                       "GridRewards)")},
         thresholds=(0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
         source_episodes=5000,
         paper_concepts=(274, 219, 159, 88, 36, 16, 12, 5, 3, 1),
         paper_points=None,
         action_names=ACTION_NAMES,
         paper_figure="Fig. 6", paper_table="Table 1",
-        text=_text, draw=_draw, concept_figures=True,
+        text=_text,
+        draw=Drawing(world=_draw_world, view=_draw_view,
+                     default_state=lambda map_path=None, **_: default_state(load_map(map_path))),
+        concept_figures=True,
         env_id="fconcepts/GridWorld-v0",
+        env_entry_point="fconcepts.worlds.gridworld:GridWorldEnv",
     )
 
 
 CASE = _case()
+
+
+class GridWorldEnv(CaseEnv):
+    """The paper's grid world (section 7.1).
+
+    ## Description
+    The agent walks a grid with obstacles to the goal cell (top-right corner of the default
+    map, which is shipped in ``fconcepts/worlds/maps/default.txt``). Maps are ASCII files:
+    ``#`` obstacle, ``.`` free, ``G`` goal.
+
+    ## Action Space
+    ``Discrete(3)``: 0 forward, 1 turn left 90 degrees, 2 turn right 90 degrees.
+
+    ## Observation Space
+    World state ``s = 4 * cell + heading`` (free cells numbered row-major, heading 0 north,
+    1 east, 2 south, 3 west). The observation depends on ``perception``: ``"target"`` (default)
+    is the 5x5 north-up obstacle matrix centred on the agent (1 = obstacle or outside the grid)
+    with the heading in its centre; ``"source"`` is ``(x, y, heading)``. With
+    ``observation="id"`` (default) the agent's dense id, ``Discrete(n_ids)``; with
+    ``observation="reading"`` the matrix itself, ``Box(0, 3, (5, 5), int64)`` (or
+    ``Box(0, max(H, W) - 1, (3,), int64)`` for the source).
+
+    ## Starting State
+    Uniform over every free non-goal cell and every heading.
+
+    ## Rewards
+    -1 for a move or a turn, -10 for moving into an obstacle or the border (the agent stays),
+    +100 for entering the goal.
+
+    ## Episode End
+    Termination: the agent enters the goal. Truncation: 1000 steps (registration).
+
+    ## Arguments
+    ``gym.make("fconcepts/GridWorld-v0", map_path=None, perception="target",
+    observation="id", noise=0.0, render_mode=None)``; ``noise`` is the probability that one
+    of the two other actions (uniformly) is executed instead of the chosen one. ``None`` takes
+    the case's default (:data:`CASE`); ``map`` is accepted for ``map_path``.
+
+    ## References
+    M. Nili Ahmadabadi, A. Mousavi et al., "Hierarchical functional concepts for knowledge
+    transfer among reinforcement learning agents", Iranian Journal of Fuzzy Systems 12(5),
+    2015, section 7.1 and Fig. 3.
+
+    ## Version History
+    * v0: Initial version.
+    """
+
+    def __init__(self, render_mode: str | None = None, map_path: str | Path | None = None,
+                 perception: str = "target", observation: str = "id",
+                 noise: float | None = None, **options) -> None:
+        super().__init__(CASE, render_mode, perception, observation, map_path=map_path,
+                         noise=noise, **options)
+        self.grid = load_map(self.build_kwargs["map_path"])

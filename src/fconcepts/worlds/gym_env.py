@@ -3,33 +3,32 @@
 :class:`FiniteWorldEnv` wraps any :class:`~fconcepts.worlds.base.FiniteWorld` with a
 :class:`~fconcepts.perception.Perception`: its observation is the agent's id (``Discrete``) or
 its raw sensor reading (``Box``), and ``step`` samples the world's outcome lists with the env's
-``np_random``. :class:`GridWorldEnv` and :class:`TaxiEnv` are the paper's two case studies,
-registered as ``fconcepts/GridWorld-v0`` and ``fconcepts/Taxi-v0`` by :func:`register_envs`
-(called on ``import fconcepts.worlds``).
+``np_random``. :class:`CaseEnv` is a case study of the registry (:mod:`fconcepts.cases`) as an
+env, drawn and written by its record; a case's own env class (the paper's ``GridWorldEnv`` and
+``TaxiEnv``) lives in its module. Every case with an ``env_id`` is registered by
+:func:`register_envs` (``import fconcepts`` registers the built-in ones).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import importlib
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from fconcepts import cases
 from fconcepts.errors import require
 from fconcepts.perception import Perception
-from fconcepts.worlds import gridworld, taxi
 from fconcepts.worlds.base import FiniteWorld
 
-__all__ = ["ENV_IDS", "FiniteWorldEnv", "GridWorldEnv", "TaxiEnv", "register_envs"]
+__all__ = ["ENV_IDS", "CaseEnv", "FiniteWorldEnv", "register_envs"]
 
 OBSERVATIONS = ("id", "reading")
-MAX_EPISODE_STEPS = 1000  # SPEC 2: the step cap of the paper's worlds
-ENV_IDS = {
-    "fconcepts/GridWorld-v0": "fconcepts.worlds.gym_env:GridWorldEnv",
-    "fconcepts/Taxi-v0": "fconcepts.worlds.gym_env:TaxiEnv",
-}
+MAX_EPISODE_STEPS = cases.MAX_EPISODE_STEPS  # SPEC 2: the step cap of the paper's worlds
+#: The built-in cases' env ids and entry points (derived from :data:`fconcepts.cases.BUILTIN_ENVS`).
+ENV_IDS = dict(cases.BUILTIN_ENVS)
 
 
 class FiniteWorldEnv(gym.Env):
@@ -147,149 +146,70 @@ class FiniteWorldEnv(gym.Env):
         raise NotImplementedError(f"{type(self).__name__} cannot draw rgb_array frames")
 
 
-class GridWorldEnv(FiniteWorldEnv):
-    """The paper's grid world (section 7.1).
+class CaseEnv(FiniteWorldEnv):
+    """A case study of the registry as a Gymnasium env: its world seen through one of its
+    perceptions, written by the case's ``text`` and drawn by its ``draw``.
 
-    ## Description
-    The agent walks a grid with obstacles to the goal cell (top-right corner of the default
-    map, which is shipped in ``fconcepts/worlds/maps/default.txt``). Maps are ASCII files:
-    ``#`` obstacle, ``.`` free, ``G`` goal.
+    Parameters
+    ----------
+    case : str or Case
+        The case (a name, ``module:name``, or the record itself; :func:`fconcepts.cases.get`).
+    render_mode : {None, "ansi", "rgb_array"}
+        ``"rgb_array"`` needs a case that draws (``Case.draw``).
+    perception : str
+        Whose view is observed: ``"target"`` (default) or ``"source"``.
+    observation : {"id", "reading"}
+        See :class:`FiniteWorldEnv`.
+    **options
+        The case's world options, by option name or ``build`` parameter (None: the default).
 
-    ## Action Space
-    ``Discrete(3)``: 0 forward, 1 turn left 90 degrees, 2 turn right 90 degrees.
-
-    ## Observation Space
-    World state ``s = 4 * cell + heading`` (free cells numbered row-major, heading 0 north,
-    1 east, 2 south, 3 west). The observation depends on ``perception``: ``"target"`` (default)
-    is the 5x5 north-up obstacle matrix centred on the agent (1 = obstacle or outside the grid)
-    with the heading in its centre; ``"source"`` is ``(x, y, heading)``. With
-    ``observation="id"`` (default) the agent's dense id, ``Discrete(n_ids)``; with
-    ``observation="reading"`` the matrix itself, ``Box(0, 3, (5, 5), int64)`` (or
-    ``Box(0, max(H, W) - 1, (3,), int64)`` for the source).
-
-    ## Starting State
-    Uniform over every free non-goal cell and every heading.
-
-    ## Rewards
-    -1 for a move or a turn, -10 for moving into an obstacle or the border (the agent stays),
-    +100 for entering the goal.
-
-    ## Episode End
-    Termination: the agent enters the goal. Truncation: 1000 steps (registration).
-
-    ## Arguments
-    ``gym.make("fconcepts/GridWorld-v0", map_path=None, perception="target",
-    observation="id", noise=0.0, render_mode=None)``; ``noise`` is the probability that one
-    of the two other actions (uniformly) is executed instead of the chosen one.
-
-    ## References
-    M. Nili Ahmadabadi, A. Mousavi et al., "Hierarchical functional concepts for knowledge
-    transfer among reinforcement learning agents", Iranian Journal of Fuzzy Systems 12(5),
-    2015, section 7.1 and Fig. 3.
-
-    ## Version History
-    * v0: Initial version.
+    Attributes
+    ----------
+    case : Case
+        The record.
+    options, build_kwargs : dict
+        The options resolved (defaults filled) and the keywords of the case's ``build``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
-    def __init__(self, render_mode: str | None = None, map_path: str | Path | None = None,
-                 perception: str = "target", observation: str = "id",
-                 noise: float = 0.0) -> None:
-        self.grid = gridworld.load_map(map_path)
-        world = gridworld.gridworld_world(self.grid, noise=noise)
-        percepts = {"source": gridworld.source_perception, "target": gridworld.target_perception}
-        require(perception in percepts, f"perception must be 'source' or 'target', got "
-                                        f"{perception!r}")
-        super().__init__(world, percepts[perception](self.grid), observation, render_mode)
+    def __init__(self, case: str | cases.Case, render_mode: str | None = None,
+                 perception: str = "target", observation: str = "id", **options: Any) -> None:
+        self.case = cases.get(case)
+        self.options = self.case.resolve(options)
+        self.build_kwargs = self.case.build_kwargs(self.options)
+        world, percepts = self.case.make(**self.options)
+        require(perception in percepts, f"perception must be one of "
+                                        f"{', '.join(map(repr, percepts))}, got {perception!r}")
+        if self.case.draw is None:  # no picture: text only
+            self.metadata = {**self.metadata, "render_modes": ["ansi"]}
+        super().__init__(world, percepts[perception], observation, render_mode)
 
     def _render_text(self, s: int) -> str:
-        x, y, h = self.grid.decode(s)
+        if self.case.text is None:
+            return super()._render_text(s)
+        names = self.case.action_names
         last = "" if self.last_action is None else \
-            f"  ({gridworld.ACTION_NAMES[self.last_action]})"
-        return (gridworld.gridworld_text(self.grid, s)
-                + f"\nx={x} y={y} heading={gridworld.HEADINGS[h]}{last}\n")
+            f"  ({names[self.last_action] if names else f'action {self.last_action}'})"
+        return self.case.text(s, **self.build_kwargs) + last + "\n"
 
     def _render_rgb(self, s: int) -> np.ndarray:
         from fconcepts.worlds.render import world_rgb  # matplotlib only when drawing
 
-        return world_rgb("gridworld", s, self.grid)
+        return world_rgb(self.case, s, **self.options)
 
 
-class TaxiEnv(FiniteWorldEnv):
-    """The paper's taxi problem (section 7.2), on Gymnasium's Taxi-v4 layout.
-
-    ## Description
-    A 5x5 grid with walls and four stands R (0, 0), G (0, 4), Y (4, 0), B (4, 3). The taxi
-    drives to the passenger's stand, picks the passenger up, drives to the destination stand
-    and drops the passenger off. Actions fail with probability ``noise`` (0.1): one of the five
-    other actions, chosen uniformly, is executed instead.
-
-    ## Action Space
-    ``Discrete(6)``: 0 south, 1 north, 2 east, 3 west, 4 pickup, 5 dropoff (Gymnasium's order).
-
-    ## Observation Space
-    World state ``((row * 5 + col) * 5 + passenger) * 4 + destination``, exactly Gymnasium's
-    encoding (passenger 0..3 at a stand, 4 in the taxi). ``perception="target"`` (default) is
-    the agent-centred sensor: a 34-vector of the 5x5 matrix centred on the taxi (1 = outside
-    the grid), the blocked bits of moving south/north/east/west, whether the passenger rides,
-    and the row/column offsets to the passenger ((0, 0) while riding) and to the destination;
-    ``perception="source"`` is ``(row, col, passenger, destination)``. With
-    ``observation="id"`` (default) the agent's dense id, ``Discrete(n_ids)``; with
-    ``observation="reading"`` the vector itself, ``Box(-4, 4, (34,), int64)``.
-
-    ## Starting State
-    Gymnasium's: uniform over the 300 states with the passenger at a stand that is not the
-    destination.
-
-    ## Rewards
-    ``rewards="paper"`` (default): -5 for bumping into a wall or the border, +100 for a
-    successful pickup, +100 for the delivery, -10 for a pickup or dropoff at a wrong place
-    (any dropoff but at the destination; nothing changes), -1 otherwise.
-    ``rewards="gymnasium"``: Gymnasium's rules and rewards exactly (-1 per step, +20 delivery,
-    -10 illegal pickup/dropoff, a dropoff at another stand lets the passenger out there).
-
-    ## Episode End
-    Termination: the passenger is dropped off at the destination. Truncation: 1000 steps
-    (registration).
-
-    ## Arguments
-    ``gym.make("fconcepts/Taxi-v0", perception="target", observation="id", noise=0.1,
-    rewards="paper", render_mode=None)``.
-
-    ## References
-    M. Nili Ahmadabadi, A. Mousavi et al., "Hierarchical functional concepts for knowledge
-    transfer among reinforcement learning agents", Iranian Journal of Fuzzy Systems 12(5),
-    2015, section 7.2 and Fig. 7. T. G. Dietterich, "Hierarchical reinforcement learning with
-    the MAXQ value function decomposition", JAIR 13, 2000.
-
-    ## Version History
-    * v0: Initial version.
-    """
-
-    metadata: dict[str, Any] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
-
-    def __init__(self, render_mode: str | None = None, perception: str = "target",
-                 observation: str = "id", noise: float = 0.1, rewards: str = "paper") -> None:
-        world = taxi.taxi_world(noise=noise, rewards=rewards)
-        percepts = {"source": taxi.source_perception, "target": taxi.target_perception}
-        require(perception in percepts, f"perception must be 'source' or 'target', got "
-                                        f"{perception!r}")
-        super().__init__(world, percepts[perception](), observation, render_mode)
-
-    def _render_text(self, s: int) -> str:
-        last = "" if self.last_action is None else f"  ({taxi.ACTION_NAMES[self.last_action]})"
-        return taxi.taxi_text(s) + last + "\n"
-
-    def _render_rgb(self, s: int) -> np.ndarray:
-        from fconcepts.worlds.render import world_rgb  # matplotlib only when drawing
-
-        return world_rgb("taxi", s)
+def register_envs(*more: str | cases.Case) -> tuple[str, ...]:
+    """Register the cases' envs with Gymnasium (:func:`fconcepts.cases.register_envs`): the
+    built-in ones, the registered ones and those of ``more``; returns their ids."""
+    return cases.register_envs(*more)
 
 
-def register_envs() -> None:
-    """Register ``fconcepts/GridWorld-v0`` and ``fconcepts/Taxi-v0`` (once) with Gymnasium."""
-    for env_id, entry_point in ENV_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point,
-                         max_episode_steps=MAX_EPISODE_STEPS)
+def __getattr__(name: str) -> Any:
+    # The built-in cases' env classes, defined here before the case registry, now live in their
+    # cases' modules (``fconcepts.worlds.gridworld:GridWorldEnv``); old imports keep working.
+    for entry_point in cases.BUILTIN_ENVS.values():
+        module, _, attr = entry_point.partition(":")
+        if attr == name:
+            return getattr(importlib.import_module(module), attr)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

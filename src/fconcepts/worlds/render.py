@@ -1,4 +1,10 @@
-"""Pictures of the worlds (paper Fig. 3 and Fig. 7) and of the target's 5x5 view.
+"""Pictures of the case studies (paper Fig. 3 and Fig. 7) and of the target's view.
+
+A case's record says how it is drawn (``Case.draw``, a :class:`fconcepts.cases.Drawing`);
+:func:`world_figure`, :func:`save_world_png`, :func:`world_rgb`, :func:`default_state` and
+:func:`draw_target_view` lay out any case's drawing. The drawing functions of the paper's two
+cases are here (:func:`draw_gridworld`, :func:`draw_gridworld_view`, :func:`draw_taxi`,
+:func:`draw_taxi_view`), chosen through their records.
 
 Everything is drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas, never
 through ``pyplot``, so that no global backend or figure state is touched. Drawing functions
@@ -8,6 +14,7 @@ take ``ax=None`` (a new figure is made) and return the axes.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -15,14 +22,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
-from fconcepts.errors import require
-from fconcepts.worlds import taxi
+from fconcepts import cases
+from fconcepts.errors import InputError, require
+from fconcepts.worlds import gridworld, taxi
 from fconcepts.worlds.gridworld import HEADINGS, GridMap, load_map, target_view
 
 __all__ = [
-    "default_state", "draw_gridworld", "draw_target_view", "draw_taxi", "draw_view",
-    "figure_rgb", "save_gridworld_png", "save_taxi_png", "save_world_png", "world_figure",
-    "world_rgb",
+    "default_state", "draw_gridworld", "draw_gridworld_view", "draw_target_view", "draw_taxi",
+    "draw_taxi_view", "draw_view", "figure_rgb", "save_gridworld_png", "save_taxi_png",
+    "save_world_png", "world_figure", "world_rgb",
 ]
 
 _OBSTACLE = "#4a4a4a"
@@ -190,32 +198,16 @@ def draw_view(view: np.ndarray, ax: Axes | None = None, heading: int | None = No
     return ax
 
 
-def draw_target_view(name: str, state: int, grid: GridMap | None = None,
-                     ax: Axes | None = None) -> Axes:
-    """Draw the target perception's reading of ``state`` in world ``name``.
+def draw_gridworld_view(grid: GridMap | None, state: int, ax: Axes | None = None) -> Axes:
+    """Draw the grid-world target's 5x5 view of ``state`` with its heading (``grid``: the
+    default map when None)."""
+    view = target_view(load_map(grid), state)
+    h = int(view[2, 2])
+    return draw_view(view, ax, heading=h, title=f"target's view (heading {HEADINGS[h]})")
 
-    Parameters
-    ----------
-    name : {"gridworld", "taxi"}
-        The world.
-    state : int
-        The world state.
-    grid : GridMap, optional
-        The grid world's map (default map by default); ignored for the taxi.
-    ax : matplotlib Axes, optional
-        Where to draw; a new figure by default.
 
-    Returns
-    -------
-    matplotlib Axes
-        The 5x5 matrix; for the taxi the other sensor fields are written beneath it.
-    """
-    require(name in ("gridworld", "taxi"), f"world must be 'gridworld' or 'taxi', got {name!r}")
-    if name == "gridworld":
-        grid = load_map() if grid is None else grid
-        view = target_view(grid, state)
-        h = int(view[2, 2])
-        return draw_view(view, ax, heading=h, title=f"target's view (heading {HEADINGS[h]})")
+def draw_taxi_view(state: int, ax: Axes | None = None) -> Axes:
+    """Draw the taxi target's sensors of ``state``: the 5x5 matrix, the other fields beneath."""
     reading = taxi.target_reading(state)
     f = taxi.TARGET_FIELDS
     ax = draw_view(reading[slice(*f["view"])].reshape(5, 5), ax, centre_label="T",
@@ -229,49 +221,108 @@ def draw_target_view(name: str, state: int, grid: GridMap | None = None,
     return ax
 
 
-def default_state(name: str, grid: GridMap | None = None) -> int:
-    """A state shown when none is chosen: grid world, the first free cell of the lowest row
-    facing north; taxi, the taxi in the centre, passenger at R, destination B."""
-    if name == "taxi":
-        return taxi.encode(2, 2, 0, 3)
-    grid = load_map() if grid is None else grid
-    free = [(int(r), int(c)) for r, c in grid.cells if (r, c) != grid.goal]
-    lowest = max(r for r, _ in free)
-    col = min(c for r, c in free if r == lowest)
-    return grid.encode(col, lowest, 0)
+# -- any case, through its record -------------------------------------------------------------
+
+def _drawing(name: str | cases.Case) -> tuple[cases.Case, cases.Drawing]:
+    """The case and its drawing; a clear error for an unknown case or one without a picture."""
+    try:
+        case = cases.get(name)
+    except InputError as exc:
+        raise InputError(f"world must be a case study: {exc}") from None
+    require(case.draw is not None, f"world {case.name!r} has no picture: its case record has "
+                                   "no draw (fconcepts.cases.Drawing)")
+    return case, case.draw
 
 
-def world_figure(name: str, state: int | None = None, grid: GridMap | None = None,
-                 view: bool = True) -> Figure:
-    """A figure of world ``name`` with the agent in ``state`` and, optionally, its view.
+def _options(grid: GridMap | None, options: dict[str, Any]) -> dict[str, Any]:
+    # ``grid``, the grid world's map, predates the case options: it is the ``map`` option
+    return options if grid is None else {**options, "map": grid}
+
+
+def default_state(name: str | cases.Case, grid: GridMap | None = None, **options: Any) -> int:
+    """The state a case's picture shows when none is chosen (its drawing's
+    ``default_state``; else the first state of the start distribution).
 
     Parameters
     ----------
-    name : {"gridworld", "taxi"}
-        The world.
+    name : str or Case
+        The case (a name, ``module:name`` or the record).
+    grid : GridMap, optional
+        The grid world's map (its ``map`` option).
+    **options
+        The case's world options.
+
+    Returns
+    -------
+    int
+    """
+    case = cases.get(name)
+    options = _options(grid, options)
+    if case.draw is not None and case.draw.default_state is not None:
+        return int(case.draw.default_state(**case.build_kwargs(options)))
+    world = case.make(**options)[0]
+    return int(np.flatnonzero(world.start > 0)[0])
+
+
+def draw_target_view(name: str | cases.Case, state: int, grid: GridMap | None = None,
+                     ax: Axes | None = None, **options: Any) -> Axes:
+    """Draw the target perception's reading of ``state`` in case ``name``.
+
+    Parameters
+    ----------
+    name : str or Case
+        The case.
+    state : int
+        The world state.
+    grid : GridMap, optional
+        The grid world's map (its ``map`` option).
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure by default.
+    **options
+        The case's world options.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    case, drawing = _drawing(name)
+    require(drawing.view is not None, f"world {case.name!r} draws no target view")
+    return drawing.view(int(state), ax, **case.build_kwargs(_options(grid, options)))
+
+
+def world_figure(name: str | cases.Case, state: int | None = None, grid: GridMap | None = None,
+                 view: bool = True, **options: Any) -> Figure:
+    """A figure of case ``name``'s world with the agent in ``state`` and, optionally, the
+    target's view beside it.
+
+    Parameters
+    ----------
+    name : str or Case
+        The case (a name, ``module:name`` or the record).
     state : int, optional
         The world state shown; :func:`default_state` by default.
     grid : GridMap, optional
-        The grid world's map (default map by default).
+        The grid world's map (its ``map`` option).
     view : bool
-        Add a second panel with the target's view of ``state``.
+        Add a second panel with the target's view of ``state`` (if the case draws one).
+    **options
+        The case's world options.
 
     Returns
     -------
     matplotlib Figure
     """
-    require(name in ("gridworld", "taxi"), f"world must be 'gridworld' or 'taxi', got {name!r}")
-    state = default_state(name, grid) if state is None else int(state)
-    tall = 0.8 if name == "taxi" and state is not None else 0.0  # room for the captions
-    fig = Figure(figsize=(8.0, 4.6 + tall) if view else (4.4, 4.6 + tall), dpi=100)
+    case, drawing = _drawing(name)
+    options = _options(grid, options)
+    kwargs = case.build_kwargs(options)
+    state = default_state(case, **options) if state is None else int(state)
+    panels = 2 if view and drawing.view is not None else 1
+    fig = Figure(figsize=(8.0 if panels == 2 else 4.4, drawing.height), dpi=100)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 2 if view else 1, squeeze=False)[0]
-    if name == "gridworld":
-        draw_gridworld(grid, state, axes[0])
-    else:
-        draw_taxi(state, axes[0])
-    if view:
-        draw_target_view(name, state, grid, axes[1])
+    axes = fig.subplots(1, panels, squeeze=False)[0]
+    drawing.world(state, axes[0], **kwargs)
+    if panels == 2:
+        drawing.view(state, axes[1], **kwargs)
     fig.tight_layout()
     return fig
 
@@ -283,17 +334,18 @@ def figure_rgb(fig: Figure) -> np.ndarray:
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
-def world_rgb(name: str, state: int, grid: GridMap | None = None) -> np.ndarray:
+def world_rgb(name: str | cases.Case, state: int, grid: GridMap | None = None,
+              **options: Any) -> np.ndarray:
     """The world picture of ``state`` without the view panel, shape (h, w, 3), uint8."""
-    return figure_rgb(world_figure(name, state, grid, view=False))
+    return figure_rgb(world_figure(name, state, grid, view=False, **options))
 
 
-def save_world_png(path: str | Path, name: str, state: int | None = None,
-                   grid: GridMap | None = None, view: bool = True) -> Path:
+def save_world_png(path: str | Path, name: str | cases.Case, state: int | None = None,
+                   grid: GridMap | None = None, view: bool = True, **options: Any) -> Path:
     """Save :func:`world_figure` as a PNG file and return its path."""
     path = Path(path)
     require(path.parent.exists(), f"PNG output folder {str(path.parent)!r} does not exist")
-    world_figure(name, state, grid, view).savefig(path, format="png")
+    world_figure(name, state, grid, view, **options).savefig(path, format="png")
     return path
 
 
@@ -301,9 +353,9 @@ def save_gridworld_png(grid: GridMap | None, path: str | Path, state: int | None
                        view: bool = True) -> Path:
     """Save a PNG of the grid world (paper Fig. 3) with ``grid``'s map; see
     :func:`save_world_png`."""
-    return save_world_png(path, "gridworld", state, grid, view)
+    return save_world_png(path, gridworld.CASE, state, grid, view)
 
 
 def save_taxi_png(path: str | Path, state: int | None = None, view: bool = True) -> Path:
     """Save a PNG of the taxi world (paper Fig. 7); see :func:`save_world_png`."""
-    return save_world_png(path, "taxi", state, None, view)
+    return save_world_png(path, taxi.CASE, state, None, view)

@@ -31,12 +31,13 @@ import numpy as np
 from fconcepts.errors import InputError, require
 from fconcepts.perception import Perception
 from fconcepts.worlds.base import FiniteWorld
+from fconcepts.worlds.gym_env import CaseEnv
 
 __all__ = [
-    "ACTION_NAMES", "DROPOFF", "EAST", "IN_TAXI", "MAP", "N_STATES", "NORTH", "PICKUP",
-    "REWARD_PRESETS", "SOUTH", "STANDS", "STAND_NAMES", "WEST", "blocked", "decode", "encode",
-    "source_perception", "start_distribution", "target_perception", "target_reading",
-    "taxi_case", "taxi_tables", "taxi_text", "taxi_world",
+    "ACTION_NAMES", "CASE", "DROPOFF", "EAST", "IN_TAXI", "MAP", "N_STATES", "NORTH", "PICKUP",
+    "REWARD_PRESETS", "SOUTH", "STANDS", "STAND_NAMES", "TaxiEnv", "WEST", "blocked", "decode",
+    "default_state", "encode", "source_perception", "start_distribution", "target_perception",
+    "target_reading", "taxi_case", "taxi_tables", "taxi_text", "taxi_world",
 ]
 
 MAP = (
@@ -242,21 +243,34 @@ def taxi_text(s: int | None = None) -> str:
     return "\n".join(lines)
 
 
+def default_state() -> int:
+    """The state a picture shows when none is chosen: the taxi in the centre, the passenger at
+    R, the destination B."""
+    return encode(2, 2, 0, 3)
+
+
 # -- the case study (its one registration: fconcepts.cases.BUILTIN names it) -----------------
 
-def _draw(path, state: int | None = None, **_):
-    from fconcepts.worlds.render import save_taxi_png  # matplotlib only when drawing
+def _draw_world(state: int, ax, **_):
+    from fconcepts.worlds.render import draw_taxi  # matplotlib only when drawing
 
-    return save_taxi_png(path, state)
+    return draw_taxi(state, ax)
+
+
+def _draw_view(state: int, ax, **_):
+    from fconcepts.worlds.render import draw_taxi_view  # matplotlib only when drawing
+
+    return draw_taxi_view(state, ax)
 
 
 def _case():
-    from fconcepts.cases import Case, CaseOption
+    from fconcepts.cases import Case, CaseOption, Drawing
 
     return Case(
         name="taxi",
         description="paper 7.2: Dietterich's taxi on Gymnasium's Taxi-v4 layout, action "
                     "noise 0.1",
+        title="the taxi",
         build=taxi_case,
         options={"noise": CaseOption("action noise in [0, 1)", kind="float"),
                  "rewards": CaseOption("reward preset", choices=REWARD_PRESETS)},
@@ -267,9 +281,70 @@ def _case():
         paper_points=1296,
         action_names=ACTION_NAMES,
         paper_figure="Fig. 8", paper_table="Table 2",
-        text=lambda state=None, **_: taxi_text(state), draw=_draw,
+        text=lambda state=None, **_: taxi_text(state),
+        draw=Drawing(world=_draw_world, view=_draw_view,
+                     default_state=lambda **_: default_state(), height=5.4),
         env_id="fconcepts/Taxi-v0",
+        env_entry_point="fconcepts.worlds.taxi:TaxiEnv",
     )
 
 
 CASE = _case()
+
+
+class TaxiEnv(CaseEnv):
+    """The paper's taxi problem (section 7.2), on Gymnasium's Taxi-v4 layout.
+
+    ## Description
+    A 5x5 grid with walls and four stands R (0, 0), G (0, 4), Y (4, 0), B (4, 3). The taxi
+    drives to the passenger's stand, picks the passenger up, drives to the destination stand
+    and drops the passenger off. Actions fail with probability ``noise`` (0.1): one of the five
+    other actions, chosen uniformly, is executed instead.
+
+    ## Action Space
+    ``Discrete(6)``: 0 south, 1 north, 2 east, 3 west, 4 pickup, 5 dropoff (Gymnasium's order).
+
+    ## Observation Space
+    World state ``((row * 5 + col) * 5 + passenger) * 4 + destination``, exactly Gymnasium's
+    encoding (passenger 0..3 at a stand, 4 in the taxi). ``perception="target"`` (default) is
+    the agent-centred sensor: a 34-vector of the 5x5 matrix centred on the taxi (1 = outside
+    the grid), the blocked bits of moving south/north/east/west, whether the passenger rides,
+    and the row/column offsets to the passenger ((0, 0) while riding) and to the destination;
+    ``perception="source"`` is ``(row, col, passenger, destination)``. With
+    ``observation="id"`` (default) the agent's dense id, ``Discrete(n_ids)``; with
+    ``observation="reading"`` the vector itself, ``Box(-4, 4, (34,), int64)``.
+
+    ## Starting State
+    Gymnasium's: uniform over the 300 states with the passenger at a stand that is not the
+    destination.
+
+    ## Rewards
+    ``rewards="paper"`` (default): -5 for bumping into a wall or the border, +100 for a
+    successful pickup, +100 for the delivery, -10 for a pickup or dropoff at a wrong place
+    (any dropoff but at the destination; nothing changes), -1 otherwise.
+    ``rewards="gymnasium"``: Gymnasium's rules and rewards exactly (-1 per step, +20 delivery,
+    -10 illegal pickup/dropoff, a dropoff at another stand lets the passenger out there).
+
+    ## Episode End
+    Termination: the passenger is dropped off at the destination. Truncation: 1000 steps
+    (registration).
+
+    ## Arguments
+    ``gym.make("fconcepts/Taxi-v0", perception="target", observation="id", noise=0.1,
+    rewards="paper", render_mode=None)``; ``None`` takes the case's default (:data:`CASE`).
+
+    ## References
+    M. Nili Ahmadabadi, A. Mousavi et al., "Hierarchical functional concepts for knowledge
+    transfer among reinforcement learning agents", Iranian Journal of Fuzzy Systems 12(5),
+    2015, section 7.2 and Fig. 7. T. G. Dietterich, "Hierarchical reinforcement learning with
+    the MAXQ value function decomposition", JAIR 13, 2000.
+
+    ## Version History
+    * v0: Initial version.
+    """
+
+    def __init__(self, render_mode: str | None = None, perception: str = "target",
+                 observation: str = "id", noise: float | None = None,
+                 rewards: str | None = None) -> None:
+        super().__init__(CASE, render_mode, perception, observation, noise=noise,
+                         rewards=rewards)
