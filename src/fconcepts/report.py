@@ -1,5 +1,11 @@
 """``report.md`` and the figures of one case study: the paper's numbers beside ours, and the
-paper's claim checked with confidence intervals."""
+paper's claim checked with confidence intervals.
+
+What is case-specific (the paper's concept counts, points, figure and table, the map picture,
+whether the 3-D concept figures are drawn) comes from the case's record
+(:func:`fconcepts.cases.get` of ``result.config.case``); a case without paper numbers or a
+picture gets "not reported" columns and no map figure.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fconcepts.experiments import PAPER_CONCEPTS, PAPER_POINTS
+from fconcepts import cases
 from fconcepts.metrics import episode_window, paired_difference, threshold_table, window_mean
 from fconcepts.runner import atomic_write_text
 
@@ -16,12 +22,23 @@ def _fmt_ep(e: int) -> str:
     return str(int(e)) if e else "never"
 
 
+def case_options(cfg) -> dict:
+    """The world options of a protocol: its ``options``, or (protocols without them) its
+    fields named like the case's options."""
+    options = getattr(cfg, "options", None)
+    if options is not None:
+        return dict(options)
+    return {k: getattr(cfg, k) for k in cases.get(cfg.case).options if hasattr(cfg, k)}
+
+
 def _concepts_table(result) -> list[str]:
     h = result.source.hierarchy
-    paper = PAPER_CONCEPTS[result.config.case]
+    paper = cases.get(result.config.case).paper_concepts
+    missing = "not reported" if paper is None else "-"
+    paper = paper or ()
     lines = ["| level | eps | concepts (ours) | concepts (paper) |", "|---|---|---|---|"]
     for i, level in enumerate(h.levels):
-        p = paper[i] if i < len(paper) else "-"
+        p = paper[i] if i < len(paper) else missing
         lines.append(f"| {i + 1} | {level.eps:g} | {len(level.concepts)} | {p} |")
     for i in range(len(h.levels), len(paper)):
         lines.append(f"| {i + 1} | - | (not built) | {paper[i]} |")
@@ -140,9 +157,11 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     tab = threshold_table(curves, baseline="none" if "none" in curves else conditions[0],
                           n_boot=500, seed=cfg.seed)
     figs = make_figures(result, world, perceptions) if figures else []
-    paper_points = PAPER_POINTS[cfg.case]
+    case = cases.get(cfg.case)
+    paper_points = case.paper_points
+    table = f" ({case.paper_table})" if case.paper_table else ""
     lines = [
-        f"# {cfg.case}: reproduction of Mousavi et al. (2015)", "",
+        f"# {case.name}: reproduction of Mousavi et al. (2015)", "",
         f"{cfg.runs} runs x {cfg.episodes} episodes per condition ({', '.join(conditions)}), "
         f"root seed {cfg.seed}; wall time {result.seconds:.1f} s. Parameters: `config.json`.",
         "",
@@ -157,12 +176,13 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         f"L = 0); the paper: {paper_points if paper_points else 'not reported'}.",
         "",
         "## Concepts per level", "", *_concepts_table(result), "",
-        "## Episodes to reach x % of max reward (Table "
-        f"{1 if cfg.case == 'gridworld' else 2})", "",
+        f"## Episodes to reach x % of max reward{table}", "",
         "Levels are `R0 + x (Rmax - R0)` of the no-transfer run-mean curve (SPEC 8); the "
         "interval is the 95 % percentile interval of the same figure over 500 bootstrap "
-        "resamples of the runs. The paper's numbers for this table did not survive in our copy "
-        "of the paper, so they cannot be set beside ours.", "",
+        "resamples of the runs. "
+        + ("The paper's numbers for this table did not survive in our copy of the paper, so "
+           "they cannot be set beside ours." if table else
+           "The paper has no such table for this case."), "",
         *_threshold_lines(tab, conditions), "",
         "## The paper's claim, checked", "", *claim_section(result, tab), "",
         "## Why: what the hierarchy advises", "", *why_section(result, world), "",
@@ -185,33 +205,27 @@ def make_figures(result, world, perceptions) -> list[Path]:
     from fconcepts import plots
 
     cfg, folder = result.config, result.folder
+    case = cases.get(cfg.case)
     curves = {c: result.data[c]["returns"] for c in result.data}
-    fig_no = "6" if cfg.case == "gridworld" else "8"
-    out = [plots.save(plots.plot_curves(curves, title=f"{cfg.case}: learning curves "
-                                                      f"(paper Fig. {fig_no})"),
+    paper = f" (paper {case.paper_figure})" if case.paper_figure else ""
+    out = [plots.save(plots.plot_curves(curves, title=f"{case.name}: learning curves{paper}"),
                       folder / "curves.png"),
-           plots.save(plots.plot_curves(curves, first=50, title=f"{cfg.case}: first 50 "
+           plots.save(plots.plot_curves(curves, first=50, title=f"{case.name}: first 50 "
                                                                 "episodes"),
                       folder / "curves_first50.png")]
-    out += _world_figures(cfg, folder)
-    if world.n_actions == 3:
+    out += _world_figures(case, case_options(cfg), folder)
+    if case.concept_figures and world.n_actions == 3:  # the 3-D figures need three actions
         out += _concept_figures(result, folder)
     return out
 
 
-def _world_figures(cfg, folder: Path) -> list[Path]:
-    try:
-        from fconcepts.worlds import render
-    except ImportError:
+def _world_figures(case: cases.Case, options: dict, folder: Path) -> list[Path]:
+    """``map.png``: the case's picture (none for a case that does not draw)."""
+    if case.draw is None:
         return []
-    path = folder / "map.png"
-    if cfg.case == "gridworld":
-        from fconcepts.worlds.gridworld import load_map
+    from fconcepts.worlds import render
 
-        render.save_gridworld_png(load_map(cfg.map), path)
-    else:
-        render.save_taxi_png(path)
-    return [path]
+    return [render.save_world_png(folder / "map.png", case, **options)]
 
 
 def _concept_figures(result, folder: Path) -> list[Path]:
