@@ -280,6 +280,9 @@ def _import(ref: str, what: str) -> Case:
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
+        if exc.name and not (module_name + ".").startswith(exc.name + "."):
+            raise InputError(f"{what}: module {module_name!r} imports {exc.name!r}, which is "
+                             f"not installed ({exc})") from exc
         raise InputError(f"{what}: module {module_name!r} not found ({exc}); check the name and "
                          "that the module is importable (on sys.path or installed)") from exc
     try:
@@ -315,14 +318,19 @@ def get(name: str | Case) -> Case:
         return case
     eps = _entry_points()
     if name in eps:
-        return register(_import(eps[name].value, f"case {name!r} (entry point)"))
+        case = _import(eps[name].value, f"case {name!r} (entry point {eps[name].value})")
+        require(case.name == name, f"entry point {name!r} of group {ENTRY_POINT_GROUP!r} gives "
+                                   f"a case named {case.name!r}; name the entry point as the "
+                                   "case (results are filed under the case's name)")
+        return register(case)
     raise InputError(f"unknown case {name!r}: choose one of {', '.join(names())}, or name your "
                      "own as module:name (a fconcepts.cases.Case in an importable module)")
 
 
 def names() -> tuple[str, ...]:
     """The names :func:`get` knows without a module path: built-in, registered, installed."""
-    return tuple(dict.fromkeys([*BUILTIN, *_REGISTRY, *_entry_points()]))
+    registered = [k for k in _REGISTRY if ":" not in k]  # not the module:name ones loaded
+    return tuple(dict.fromkeys([*BUILTIN, *registered, *_entry_points()]))
 
 
 def builtin_names() -> tuple[str, ...]:
@@ -333,7 +341,19 @@ def builtin_names() -> tuple[str, ...]:
 # -- Gymnasium envs ---------------------------------------------------------------------------
 
 def env_registration(case: str | Case) -> dict[str, Any] | None:
-    """The keywords of ``gymnasium.register`` for ``case``'s env (None: it has no env id)."""
+    """The keywords of ``gymnasium.register`` for a case's env.
+
+    Parameters
+    ----------
+    case : str or Case
+        The case (:func:`get`).
+
+    Returns
+    -------
+    dict or None
+        ``id``, ``entry_point`` (the case's env class, else :data:`GENERIC_ENV` with the case
+        as ``kwargs``) and ``max_episode_steps``; None when the case has no ``env_id``.
+    """
     case = get(case)
     if case.env_id is None:
         return None
@@ -348,7 +368,12 @@ def env_registration(case: str | Case) -> dict[str, Any] | None:
 def register_envs(*more: str | Case) -> tuple[str, ...]:
     """Register with Gymnasium the built-in cases' envs (:data:`BUILTIN_ENVS`, string entry
     points: no world module is imported), those of the cases :func:`register` was given, and
-    those of ``more`` (names or cases); ids already registered are left alone.
+    those of ``more``; ids already registered are left alone.
+
+    Parameters
+    ----------
+    *more : str or Case
+        Further cases whose envs to register (names, ``module:name`` or records).
 
     Returns
     -------
