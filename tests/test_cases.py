@@ -104,6 +104,14 @@ def test_module_name_case(user_module):
     assert make_world(f"{mod}:case", n=4).n_states == 4
     assert make_case(f"{mod}:case")[0].name == "chain[5]"
     assert cases.get(f"{mod}:tuned").learner.tau_min == 1e-5  # a case's own learner
+    # strings (a command line, a JSON file) are read by each option's kind
+    assert case.resolve({"n": "7", "step": "0.5"}) == {"n": 7, "step": 0.5, "goal": 10.0}
+    with pytest.raises(InputError, match="case 'chain': n must be an integer, got 'x'"):
+        case.resolve({"n": "x"})
+    flag = cases.CaseOption("slippery ice", kind="bool")
+    assert [flag.parse(t) for t in ("false", "No", "1", "on")] == [False, False, True, True]
+    with pytest.raises(InputError, match="--slippery must be true or false, got 'maybe'"):
+        flag.parse("maybe", "--slippery")
 
 
 def test_clear_errors_for_bad_user_cases(user_module):

@@ -225,12 +225,15 @@ class Case:
 
     def resolve(self, options: dict[str, Any] | None = None) -> dict[str, Any]:
         """``options`` checked against the case's and completed with the defaults; an option
-        may also be named by its ``build`` parameter (``map_path`` for ``map``)."""
+        may also be named by its ``build`` parameter (``map_path`` for ``map``), and a string
+        value (from a command line or a JSON file) is read by its kind
+        (:meth:`CaseOption.parse`)."""
         options = self._by_option_name(options or {})
         unknown = sorted(set(options) - set(self.options))
         require(not unknown, f"case {self.name!r} takes no option {', '.join(unknown)}; its "
                              f"options are {', '.join(self.options) or 'none'}")
         for opt, value in options.items():
+            options[opt] = value = self.options[opt].parse(value, f"case {self.name!r}: {opt}")
             choices = self.options[opt].choices
             require(choices is None or value is None or value in choices,
                     f"case {self.name!r}: {opt} must be one of {choices}, got {value!r}")
