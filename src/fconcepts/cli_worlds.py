@@ -73,11 +73,10 @@ def _show_parser(name: str, case: cases.Case) -> argparse.ArgumentParser:
     defaults = case.defaults()
     for opt, spec in case.options.items():
         flag = f"--{opt.replace('_', '-')}"
-        default = "the case's" if defaults[opt] is None else f"{defaults[opt]!r}"
+        default = "" if defaults[opt] is None else f" (default: {defaults[opt]!r})"
         p.add_argument(flag, dest=f"option_{opt}", default=None, choices=spec.choices,
                        type=_option_type(spec, flag),
-                       metavar=None if spec.choices else opt.upper(),
-                       help=f"{spec.help} (default: {default})")
+                       metavar=None if spec.choices else opt.upper(), help=spec.help + default)
     p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                    help="a world option by name (the same as its flag)")
     return p
@@ -86,7 +85,7 @@ def _show_parser(name: str, case: cases.Case) -> argparse.ArgumentParser:
 def _refuse(case: cases.Case, unknown: list[str]) -> None:
     """A clear error for flags ``case`` does not take, naming the cases that do."""
     flag = next((u for u in unknown if u.startswith("-")), None)
-    takes = ", ".join(f"--{o.replace('_', '-')}" for o in case.options) or "no world options"
+    takes = ", ".join(f"--{o.replace('_', '-')}" for o in case.options) or "none"
     if flag is None:
         raise InputError(f"case {case.name!r}: unexpected argument(s) {' '.join(unknown)}")
     opt = flag.lstrip("-").partition("=")[0].replace("-", "_")
