@@ -21,7 +21,7 @@ DATA = Path(__file__).with_name("data")
 TINY = ["--runs", "3", "--episodes", "25", "--source-episodes", "300", "--jobs", "1"]
 
 
-def corridor_case(length: int = 6, noise: float = 0.0):
+def corridor_case(length: int = 6, noise: float = 0.0, scale: float = 1.0):
     """A corridor of ``length`` cells, 2 actions (left, right); the right end pays +10 and ends
     the episode, every step costs 1. The source reads its cell; the target reads the distance
     to the goal and the cell's parity (another sensor, no aliasing)."""
@@ -31,6 +31,7 @@ def corridor_case(length: int = 6, noise: float = 0.0):
     rw = np.full((length, 2), -1.0)
     te = np.zeros((length, 2), bool)
     rw[-1, 1], te[-1, 1] = 10.0, True
+    rw *= scale
     start = np.r_[np.ones(length - 1), 0.0] / (length - 1)
     world = FiniteWorld.from_deterministic(ns, rw, te, start, noise=noise, name="corridor")
     source = Perception.from_readings(cells[:, None], name="source")
@@ -42,7 +43,8 @@ def corridor_case(length: int = 6, noise: float = 0.0):
 CASE = cases.Case(name="corridor", description="a corridor to the right end (test case)",
                   build=corridor_case,
                   options={"noise": cases.CaseOption("action noise", kind="float"),
-                           "length": cases.CaseOption("cells", kind="float")},
+                           "length": cases.CaseOption("cells", kind="int"),
+                           "scale": cases.CaseOption("reward scale", kind="float")},
                   thresholds=(0.05, 0.2, 0.8), source_episodes=300,
                   action_names=("left", "right"))
 
@@ -72,15 +74,26 @@ def test_a_registered_case_runs_reproduce_and_compare(tmp_path, capsys):
         assert f"| `{c}` |" in table
     assert _results(tmp_path / "c" / "corridor")["none_lengths"].shape == (3, 25)
     assert json.loads((tmp_path / "c" / "corridor" / "config.json").read_text()
-                      )["protocol"]["length"] == 8.0
+                      )["protocol"]["length"] == 8
     # the same seeds give the same runs through the registry as through the function itself
     cfg = ProtocolConfig(case="corridor", runs=3, episodes=25, source_episodes=300)
-    assert cfg.options == {"noise": 0.0, "length": 6}
+    assert cfg.options == {"noise": 0.0, "length": 6, "scale": 1.0}
     # an option the case lacks is an error naming the case and its options
     assert main(["reproduce", "corridor", *TINY, "--rewards", "paper",
                  "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "case 'corridor' takes no option rewards" in err and "noise, length" in err
+
+
+def test_a_reward_scale_that_defeats_the_temperatures_is_warned_of(tmp_path, caplog):
+    cases.register(CASE)
+    args = ["reproduce", "corridor", *TINY, "--no-figures", "--conditions", "none"]
+    with caplog.at_level("WARNING", logger="fconcepts"):
+        assert main([*args, "--out", str(tmp_path / "a")]) == 0
+        assert not [r for r in caplog.records if "corridor:" in r.getMessage()]
+        assert main([*args, "--option", "scale=0.001", "--out", str(tmp_path / "b")]) == 0
+    warned = [r.getMessage() for r in caplog.records if "corridor:" in r.getMessage()]
+    assert len(warned) == 1 and "uniform" in warned[0], warned
 
 
 def test_a_users_module_case_runs_by_module_name(tmp_path, monkeypatch):

@@ -138,23 +138,24 @@ def _config_flags(p: argparse.ArgumentParser, cls: type, skip: set[str],
                            **_flag_spec(f.name, hints[f.name], f.metadata.get("choices")))
 
 
-_OPTION_PARSERS = {"float": float, "str": str, "path": str}
-
-
 def _option_flags(p: argparse.ArgumentParser) -> None:
     """The world options of the built-in cases as flags, and ``--option NAME=VALUE``."""
     group = p.add_argument_group("case options (each for the cases that take it)")
-    seen: dict[str, list[str]] = {}
-    specs: dict[str, cases.CaseOption] = {}
+    seen: dict[str, list[cases.CaseOption]] = {}
+    names: dict[str, list[str]] = {}
     for name in cases.builtin_names():
         for opt, spec in cases.get(name).options.items():
-            seen.setdefault(opt, []).append(name)
-            specs.setdefault(opt, spec)
-    for opt, spec in specs.items():
-        kw: dict[str, Any] = {"choices": spec.choices} if spec.choices else \
+            seen.setdefault(opt, []).append(spec)
+            names.setdefault(opt, []).append(name)
+    for opt, specs in seen.items():  # the values are read (and checked) by each case's option
+        spec = specs[-1]
+        choices = None if any(s.choices is None for s in specs) else \
+            tuple(dict.fromkeys(c for s in specs for c in s.choices))
+        kw: dict[str, Any] = {"choices": choices} if choices else \
             {"type": _number(float, f"--{opt}") if spec.kind == "float" else str}
         group.add_argument(f"--{opt.replace('_', '-')}", dest=f"option_{opt}", default=None,
-                           metavar=opt.upper(), help=f"{spec.help} ({', '.join(seen[opt])})",
+                           metavar=None if choices else opt.upper(),
+                           help=f"{spec.help} ({', '.join(names[opt])})",
                            **kw)
     group.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                        help="a world option of any case, e.g. of your own case's")
@@ -195,20 +196,6 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
     return opts
 
 
-def _typed_options(case: cases.Case, opts: dict[str, Any]) -> dict[str, Any]:
-    """``opts`` (strings from ``--option``) read by the kind of each of the case's options."""
-    out = {}
-    for k, v in opts.items():
-        spec = case.options.get(k)
-        if spec is not None and isinstance(v, str):
-            try:
-                v = _OPTION_PARSERS[spec.kind](v)
-            except ValueError:
-                require(False, f"--option {k}: {spec.help} must be a number, got {v!r}")
-        out[k] = v
-    return out
-
-
 def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None = None
                       ) -> list[ProtocolConfig]:
     """One protocol per case the flags name (or the one saved in ``--from``)."""
@@ -240,7 +227,7 @@ def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None 
             f"case {case.name!r} takes no option {', '.join(others)}; its options are "
             f"{', '.join(case.options) or 'none'}")
         out.append(ProtocolConfig(
-            case=name, **given, options=_typed_options(case, mine),
+            case=name, **given, options=mine,
             learner=dataclasses.replace(base, **learner) if learner else None,
             condition_params=ConditionParams(**params)))
     return out

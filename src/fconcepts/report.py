@@ -1,5 +1,11 @@
 """``report.md`` and the figures of one case study: the paper's numbers beside ours, and the
-paper's claim checked with confidence intervals."""
+paper's claim checked with confidence intervals.
+
+What is case-specific (the paper's concept counts, points, figure and table, the map picture,
+whether the 3-D concept figures are drawn) comes from the case's record
+(:func:`fconcepts.cases.get` of ``result.config.case``); a case without paper numbers or a
+picture gets "not reported" columns and no map figure.
+"""
 
 from __future__ import annotations
 
@@ -7,27 +13,28 @@ from pathlib import Path
 
 import numpy as np
 
-from fconcepts.metrics import paired_difference, threshold_table
-from fconcepts.runner import atomic_write_text
-
-EARLY = 10  # "the beginning episodes": the jumpstart window
-LATE = 50  # the asymptote window
-
-
-def _window(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    return x[:, lo:hi].mean(axis=1)
+from fconcepts import cases
+from fconcepts.io import atomic_write_text
+from fconcepts.metrics import episode_window, paired_difference, threshold_table, window_mean
 
 
 def _fmt_ep(e: int) -> str:
     return str(int(e)) if e else "never"
 
 
+def case_options(cfg) -> dict:
+    """The world options of a protocol, as the case's ``build`` (and ``draw``) takes them."""
+    return cases.get(cfg.case).build_kwargs(cfg.options)
+
+
 def _concepts_table(result) -> list[str]:
     h = result.source.hierarchy
-    paper = result.config.spec.paper_concepts or ()
+    paper = cases.get(result.config.case).paper_concepts
+    missing = "not reported" if paper is None else "-"
+    paper = paper or ()
     lines = ["| level | eps | concepts (ours) | concepts (paper) |", "|---|---|---|---|"]
     for i, level in enumerate(h.levels):
-        p = paper[i] if i < len(paper) else "-"
+        p = paper[i] if i < len(paper) else missing
         lines.append(f"| {i + 1} | {level.eps:g} | {len(level.concepts)} | {p} |")
     for i in range(len(h.levels), len(paper)):
         lines.append(f"| {i + 1} | - | (not built) | {paper[i]} |")
@@ -69,18 +76,17 @@ def claim_section(result, tab) -> list[str]:
     if "hierarchy" not in d or "none" not in d:
         return ["(the claim needs both conditions `none` and `hierarchy`)"]
     a, b = d["hierarchy"]["returns"], d["none"]["returns"]
-    n_ep = a.shape[1]
-    early = paired_difference(_window(a, 0, min(EARLY, n_ep)), _window(b, 0, min(EARLY, n_ep)))
-    late_lo = max(0, n_ep - LATE)
-    late = paired_difference(_window(a, late_lo, n_ep), _window(b, late_lo, n_ep))
+    first, last = (episode_window(a.shape[1], w) for w in ("jumpstart", "asymptote"))
+    early = paired_difference(window_mean(a, "jumpstart"), window_mean(b, "jumpstart"))
+    late = paired_difference(window_mean(a, "asymptote"), window_mean(b, "asymptote"))
     per_level, lower, higher = _verdict_thresholds(tab, "hierarchy", "none")
     raises = early.low > 0
     lines = [
-        f"- Mean return over episodes 1-{min(EARLY, n_ep)}: with transfer "
+        f"- Mean return over episodes 1-{first.stop}: with transfer "
         f"{early.mean_a:.2f}, without {early.mean_b:.2f}; paired difference "
         f"{early.diff:+.2f} [95% CI {early.low:+.2f}, {early.high:+.2f}], paired t-test "
         f"p = {early.p_value:.3g} ({early.n} paired runs).",
-        f"- Mean return over the last {n_ep - late_lo} episodes: with transfer "
+        f"- Mean return over the last {last.stop - last.start} episodes: with transfer "
         f"{late.mean_a:.2f}, without {late.mean_b:.2f}; difference {late.diff:+.2f} "
         f"[{late.low:+.2f}, {late.high:+.2f}], p = {late.p_value:.3g}.",
         "- Episodes to reach each level, transfer against none: " + "; ".join(per_level) + ".",
@@ -147,9 +153,11 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     tab = threshold_table(curves, baseline="none" if "none" in curves else conditions[0],
                           n_boot=500, seed=cfg.seed)
     figs = make_figures(result, world, perceptions) if figures else []
-    paper_points = cfg.spec.paper_points
+    case = cases.get(cfg.case)
+    paper_points = case.paper_points
+    table = f" ({case.paper_table})" if case.paper_table else ""
     lines = [
-        f"# {cfg.case}: reproduction of Mousavi et al. (2015)", "",
+        f"# {case.name}: reproduction of Mousavi et al. (2015)", "",
         f"{cfg.runs} runs x {cfg.episodes} episodes per condition ({', '.join(conditions)}), "
         f"root seed {cfg.seed}; wall time {result.seconds:.1f} s. Parameters: `config.json`.",
         "",
@@ -164,12 +172,13 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         f"L = 0); the paper: {paper_points if paper_points else 'not reported'}.",
         "",
         "## Concepts per level", "", *_concepts_table(result), "",
-        "## Episodes to reach x % of max reward (Table "
-        f"{1 if cfg.case == 'gridworld' else 2})", "",
+        f"## Episodes to reach x % of max reward{table}", "",
         "Levels are `R0 + x (Rmax - R0)` of the no-transfer run-mean curve (SPEC 8); the "
         "interval is the 95 % percentile interval of the same figure over 500 bootstrap "
-        "resamples of the runs. The paper's numbers for this table did not survive in our copy "
-        "of the paper, so they cannot be set beside ours.", "",
+        "resamples of the runs. "
+        + ("The paper's numbers for this table did not survive in our copy of the paper, so "
+           "they cannot be set beside ours." if table else
+           "The paper has no such table for this case."), "",
         *_threshold_lines(tab, conditions), "",
         "## The paper's claim, checked", "", *claim_section(result, tab), "",
         "## Why: what the hierarchy advises", "", *why_section(result, world), "",
@@ -192,33 +201,27 @@ def make_figures(result, world, perceptions) -> list[Path]:
     from fconcepts import plots
 
     cfg, folder = result.config, result.folder
+    case = cases.get(cfg.case)
     curves = {c: result.data[c]["returns"] for c in result.data}
-    fig_no = "6" if cfg.case == "gridworld" else "8"
-    out = [plots.save(plots.plot_curves(curves, title=f"{cfg.case}: learning curves "
-                                                      f"(paper Fig. {fig_no})"),
+    paper = f" (paper {case.paper_figure})" if case.paper_figure else ""
+    out = [plots.save(plots.plot_curves(curves, title=f"{case.name}: learning curves{paper}"),
                       folder / "curves.png"),
-           plots.save(plots.plot_curves(curves, first=50, title=f"{cfg.case}: first 50 "
+           plots.save(plots.plot_curves(curves, first=50, title=f"{case.name}: first 50 "
                                                                 "episodes"),
                       folder / "curves_first50.png")]
-    out += _world_figures(cfg, folder)
-    if world.n_actions == 3:
+    out += _world_figures(case, case_options(cfg), folder)
+    if case.concept_figures and world.n_actions == 3:  # the 3-D figures need three actions
         out += _concept_figures(result, folder)
     return out
 
 
-def _world_figures(cfg, folder: Path) -> list[Path]:
-    try:
-        from fconcepts.worlds import render
-    except ImportError:
+def _world_figures(case: cases.Case, options: dict, folder: Path) -> list[Path]:
+    """``map.png``: the case's picture (none for a case that does not draw)."""
+    if case.draw is None:
         return []
-    path = folder / "map.png"
-    if cfg.case == "gridworld":
-        from fconcepts.worlds.gridworld import load_map
+    from fconcepts.worlds import render
 
-        render.save_gridworld_png(load_map(cfg.options["map"]), path)
-    else:
-        render.save_taxi_png(path)
-    return [path]
+    return [render.save_world_png(folder / "map.png", case, **options)]
 
 
 def _concept_figures(result, folder: Path) -> list[Path]:

@@ -22,6 +22,7 @@ from typing import TextIO
 
 import numpy as np
 
+from fconcepts import cases
 from fconcepts._version import __version__
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import (
@@ -146,6 +147,9 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
 
     t0 = time.perf_counter()
     world, perceptions = make_case(cfg)  # bad world options fail before the folder is touched
+    warning = cases.reward_scale_warning(world, cfg.learner)
+    if warning:
+        log.warning("%s: %s", cfg.spec.name, warning)
     folder = Path(out) / cfg.spec.name
     prepare_folder(folder, cfg, overwrite)
     source = train_source(cfg, world, perceptions)

@@ -33,7 +33,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from fconcepts.io import atomic_savez, atomic_write_text, remove_stale_temporaries  # noqa: F401
+from fconcepts.io import atomic_savez, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
 
