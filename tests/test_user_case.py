@@ -75,7 +75,11 @@ def test_a_registered_case_runs_reproduce_and_compare(tmp_path, capsys):
     assert _results(tmp_path / "c" / "corridor")["none_lengths"].shape == (3, 25)
     assert json.loads((tmp_path / "c" / "corridor" / "config.json").read_text()
                       )["protocol"]["length"] == 8
-    # the same seeds give the same runs through the registry as through the function itself
+    capsys.readouterr()
+    assert main(["worlds", "show", "corridor", "--state", "2"]) == 0
+    shown = capsys.readouterr().out
+    assert "world states: 6" in shown and "actions: 2 (left, right)" in shown
+    assert "perception target: 6 ids" in shown
     cfg = ProtocolConfig(case="corridor", runs=3, episodes=25, source_episodes=300)
     assert cfg.options == {"noise": 0.0, "length": 6, "scale": 1.0}
     # an option the case lacks is an error naming the case and its options
