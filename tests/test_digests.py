@@ -10,8 +10,8 @@ import json
 from pathlib import Path
 
 import pytest
-from digests import numbers
 
+from digests import numbers
 from fconcepts.cli import main
 
 STORED = Path(__file__).with_name("data") / "digests_compare.json"
