@@ -5,6 +5,7 @@ conditions, and that none of them can read the world state or the true mapping."
 import numpy as np
 import pytest
 
+from fconcepts._kernels import bundles as kb
 from fconcepts._kernels.identification import (
     belief_confidence,
     belief_sample,
@@ -22,7 +23,6 @@ from fconcepts.identification import (
     model_matching,
 )
 from fconcepts.learning import QLearner
-from fconcepts.transfer import kernel_arrays
 
 NEW = ("scaled-advice", "scaled-handover", "reward-signature", "localisation",
        "localisation-handover", "localisation-explore", "localisation-short", "model-matching",
@@ -35,6 +35,25 @@ def grid():
     world, perceptions = make_case(cfg)
     source = train_source(cfg, world, perceptions)
     return cfg, case_context(cfg, world, perceptions, source), seeds(cfg)[1]
+
+
+def ident_inputs(n_actions, **fields):
+    """The kernel's identification bundle with ``fields`` set (everything else off)."""
+    return kb.no_identification(n_actions)._replace(**fields)
+
+
+def localise_inputs(model, prior, c0=1.0, kappa=1.0, eps=0.1):
+    """The localisation fields of the kernel's identification bundle."""
+    return ident_inputs(model.n_actions, prior=prior, c0=c0, kappa=kappa, eps=eps,
+                        mod_off=model.off, mod_p=model.p, mod_next=model.next, mod_r=model.r)
+
+
+def ident_state(rsum=None, rsq=None, belief=None, belief_tot=None):
+    """The kernel's identification state with the given arrays (the others empty)."""
+    e = np.zeros((0, 0))
+    return kb.IdentState(e if rsum is None else rsum, e if rsq is None else rsq,
+                         e if belief is None else belief,
+                         np.zeros(0) if belief_tot is None else belief_tot)
 
 
 def two_state_model():
@@ -73,12 +92,12 @@ def test_filter_update_matches_the_hand_computed_posterior():
     counts[0] = [0.0, 2.0]  # target id 0 was filtered twice as x1 before
     tot = np.zeros(2)
     filt, pred = np.empty(2), np.empty(2)
-    filter_start(1, prior, counts, tot, 1.0, 1.0, filt)  # fresh id 1: no evidence
+    ident, state = localise_inputs(model, prior), ident_state(belief=counts, belief_tot=tot)
+    filter_start(1, ident, state, filt)  # fresh id 1: no evidence
     np.testing.assert_allclose(filt, prior)
     np.testing.assert_allclose(counts[1], prior)
     # step: a = 0, r = -1 (only x0 explains it), next id 0
-    filter_step(filt, 0, -1.0, 0, 1, model.off, model.p, model.next, model.r, prior, counts,
-                tot, 1.0, 1.0, 0.1, pred)
+    filter_step(filt, 0, -1.0, 0, 1, ident, state, pred)
     # prediction (1 - eps) [1, 0] + eps prior = [0.95, 0.05]; emission of id 0:
     # E = 1 + counts / (c0 prior) = [1, 5]; posterior [0.95, 0.25] / 1.2
     np.testing.assert_allclose(filt, [0.95 / 1.2, 0.25 / 1.2], rtol=1e-12)
@@ -91,8 +110,8 @@ def test_filter_falls_back_to_the_prior_when_no_source_state_explains_the_reward
     prior = np.array([0.5, 0.5])
     counts, tot = np.zeros((1, 2)), np.zeros(1)
     filt = np.array([1.0, 0.0])
-    filter_step(filt, 0, 7.0, 0, 1, model.off, model.p, model.next, model.r, prior, counts,
-                tot, 1.0, 1.0, 0.1, np.empty(2))
+    filter_step(filt, 0, 7.0, 0, 1, localise_inputs(model, prior),
+                ident_state(belief=counts, belief_tot=tot), np.empty(2))
     np.testing.assert_allclose(filt, prior)
 
 
@@ -126,9 +145,11 @@ def test_signature_picks_the_concept_whose_rewards_match():
     mean = np.array([[-1.0, -1.0], [-10.0, -1.0], [-10.0, 50.0]])
     var = np.zeros((3, 2))
     logprior = np.log([1.0, 1.0, 3.0])
-    assert signature_concept(0, C, rsum, rsq, 0, 2, mean, var, logprior, 1.0) == 1
+    ident = ident_inputs(2, sig_mean=mean, sig_var=var, sig_logprior=logprior, noise_var=1.0)
+    state = ident_state(rsum=rsum, rsq=rsq)
+    assert signature_concept(0, C, state, 0, 2, ident) == 1
     # concepts 1 and 2 agree on the tried action: the prior (states covered) decides
-    assert signature_concept(0, C, rsum, rsq, 0, 3, mean, var, logprior, 1.0) == 2
+    assert signature_concept(0, C, state, 0, 3, ident) == 2
 
 
 class _Concepts:
@@ -201,14 +222,16 @@ def test_mapping_free_conditions_only_read_the_sources_own_knowledge(grid):
             continue
         setup = cond.setup(_SourceOnly(ctx), run_seeds[0])  # raises if it reads the world
         assert setup.reuse is None
-        t = kernel_arrays(setup.transfer, ctx.world, ctx.world.n_actions)
-        assert t.query_q.size == 0 and t.query_u.size == 0, cond.name
-        if t.ident_mode:
+        if setup.transfer is None:
+            continue  # no advice, no identification
+        advice, ident, _ = setup.transfer.start_run(ctx.world, ctx.n_target_ids).bundles()
+        assert advice.query_q.size == 0 and advice.query_u.size == 0, cond.name
+        if ident.mode:
             # rows: the source's own ids (its model's), or model-matching's abstract states
-            n_x = t.prior.size
+            n_x = ident.prior.size
             assert n_x in (0, ctx.source_model.n_states, n_abstract), cond.name
-            assert t.src_q.shape[0] == n_x
-            assert t.mod_off.size in (1, n_x * ctx.world.n_actions + 1)
+            assert ident.src_q.shape[0] == n_x
+            assert ident.mod_off.size in (1, n_x * ctx.world.n_actions + 1)
     assert all(not CONDITIONS[n].uses_mapping for n in NEW)
 
 

@@ -138,7 +138,8 @@ def _oracle_query(ctx, seed):
 # source's concepts, its Q and its own empirical model, never the world state or a mapping.
 
 def _cached(ctx: CaseContext, key: str, make):
-    """A per-case value computed once (the context is shared by all runs of a case)."""
+    """A per-case value computed once (the context is shared by all runs of a case). Never a
+    run's state: each run's identification state is made by ``TransferPolicy.start_run``."""
     cache = ctx.__dict__.setdefault("_ident_cache", {})
     if key not in cache:
         cache[key] = make()

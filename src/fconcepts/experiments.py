@@ -20,7 +20,7 @@ from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import Hierarchy
 from fconcepts.identification import SourceModel
-from fconcepts.learning import LearnerConfig, QLearner, rng_state
+from fconcepts.learning import LearnerConfig, QLearner, rng_state, sensor_bundle, world_bundle
 from fconcepts.perception import Perception
 from fconcepts.worlds.base import FiniteWorld
 
@@ -195,8 +195,7 @@ def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
     ret = np.zeros(n_episodes)
     length = np.zeros(n_episodes, np.int64)
     ok = np.zeros(n_episodes, np.bool_)
-    greedy_rollouts(world.offsets, world.prob, world.next_state, world.reward, world.terminal,
-                    np.cumsum(world.start), np.asarray(percept, np.int64),
+    greedy_rollouts(world_bundle(world), sensor_bundle(percept),
                     np.ascontiguousarray(Q, dtype=np.float64), n_episodes, max_steps,
                     rng_state(seed), ret, length, ok)
     return GreedyCheck(float(ok.mean()), float(ret.mean()), float(length.mean()), n_episodes)

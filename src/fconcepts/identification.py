@@ -15,8 +15,9 @@ anonymous state ids ``x`` (never a world state):
   over the states it covers.
 
 :class:`Identification` holds the kernel's identification inputs
-(:mod:`fconcepts._kernels.identification`); a :class:`fconcepts.transfer.TransferPolicy`
-carries it. See ``docs/identification.md`` for the methods and their results.
+(:mod:`fconcepts._kernels.identification`) and makes each run's own identification state; a
+:class:`fconcepts.transfer.TransferPolicy` carries it. See ``docs/identification.md`` for the
+methods and their results.
 """
 
 from __future__ import annotations
@@ -25,18 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fconcepts._kernels.identification import (
-    IDENT_LOCALISE,
-    IDENT_NONE,
-    IDENT_SIGNATURE,
-    N_PAR,
-    P_C0,
-    P_EPS,
-    P_GATE,
-    P_KAPPA,
-    P_NOISE,
-    P_SAMPLE,
-)
+from fconcepts._kernels import bundles as kb
+from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, IDENT_SIGNATURE
 from fconcepts.errors import require
 
 
@@ -154,7 +145,8 @@ class Identification:
     """The kernel's identification inputs (see :mod:`fconcepts._kernels.identification`).
 
     Built by :func:`signature_identification` or :func:`localisation`; every array is indexed
-    by concept rows or by the source's own ids, never by a world state.
+    by concept rows or by the source's own ids, never by a world state. It holds no per-run
+    state (one is shared by all runs of a case): :meth:`start_state` makes a run's own.
     """
 
     mode: int = IDENT_NONE
@@ -172,15 +164,36 @@ class Identification:
     sample: bool = False
     gate: float = 0.0
 
-    def params(self) -> np.ndarray:
-        """The float parameter vector ``ident_par`` of the kernel, with this identification's
-        entries (the transfer policy adds its schedule's)."""
-        par = np.zeros(N_PAR)
-        par[P_EPS], par[P_C0], par[P_KAPPA] = self.eps, self.c0, self.kappa
-        par[P_NOISE] = self.noise_var
-        par[P_SAMPLE] = float(self.sample)
-        par[P_GATE] = float(self.gate)
-        return par
+    def kernel_bundle(self, n_actions: int) -> kb.IdentInputs:
+        """The kernel's :class:`~fconcepts._kernels.bundles.IdentInputs`: the mode, every
+        option by name, and the source's arrays (empty where the mode has none)."""
+        f = np.ascontiguousarray
+        e1, e2 = np.zeros(0), np.zeros((0, n_actions))
+        sig = [f(a, dtype=np.float64) if a is not None else e for a, e in
+               ((self.sig_mean, e2), (self.sig_var, e2), (self.sig_logprior, e1))]
+        if self.mode == IDENT_LOCALISE:
+            mod = self.model
+            require(mod.n_actions == n_actions, "the source model has another number of actions")
+            loc = (f(mod.off, dtype=np.int64), f(mod.p, dtype=np.float64),
+                   f(mod.next, dtype=np.int64), f(mod.r, dtype=np.float64),
+                   f(self.src_q, dtype=np.float64), f(self.prior, dtype=np.float64))
+        else:
+            loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
+        return kb.IdentInputs(int(self.mode), float(self.eps), float(self.c0),
+                              float(self.kappa), float(self.noise_var), bool(self.sample),
+                              float(self.gate), int(self.sig_level), *sig, *loc)
+
+    def start_state(self, n_ids: int, n_actions: int) -> kb.IdentState:
+        """A fresh identification state for one target run with ``n_ids`` ids: zero reward
+        sums (reward-signature) or zero soft counts over the source's states (localisation)."""
+        e2 = np.zeros((0, 0))
+        if self.mode == IDENT_LOCALISE:
+            return kb.IdentState(e2, e2, np.zeros((n_ids, self.n_source_states)),
+                                 np.zeros(n_ids))
+        if self.mode == IDENT_SIGNATURE:
+            shape = (n_ids, n_actions)
+            return kb.IdentState(np.zeros(shape), np.zeros(shape), e2, np.zeros(0))
+        return kb.no_identification_state()
 
     @property
     def n_source_states(self) -> int:

@@ -3,27 +3,56 @@
 :class:`QLearner` keeps the agent's tables (Q, U, C and the Welford accumulators of the TD
 targets) and runs whole episodes in the numba kernel
 :func:`fconcepts._kernels.learning.run_episodes`. The agent sees the world through a percept
-table (world state -> its own id); with a :class:`fconcepts.transfer.TransferPolicy` the same
-kernel chooses actions from a source agent's concept hierarchy during the first visits of each
-state (SPEC 7).
+table (world state -> its own id).
+
+The learner knows nothing of transfer. A ``transfer`` object (a
+:class:`fconcepts.transfer.TransferPolicy`, or anything with the same :class:`Transfer`
+protocol) hands it the kernel bundles it runs with: ``transfer.start_run(world, n_ids)``
+returns a *run* whose ``bundles()`` are the advice (a source hierarchy and its schedule, SPEC
+7), the identification inputs and the run's own identification state. A policy creates a fresh
+run (fresh identification state) each time; a run's ``start_run`` returns the run itself, so
+passing the run again (``LearningResult.transfer_run``) continues it.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
-from fconcepts._kernels.identification import IDENT_LOCALISE
+from fconcepts._kernels import bundles as kb
 from fconcepts._kernels.learning import run_episodes
+from fconcepts._kernels.world import SENSOR_TABLE, WORLD_TABLES
 from fconcepts.errors import InputError, require
 from fconcepts.worlds.base import FiniteWorld
 
-if TYPE_CHECKING:
-    from fconcepts.transfer import PolicyReuse, TransferPolicy
-
 SeedLike = int | np.random.SeedSequence | None
+
+
+class TransferRun(Protocol):
+    """One target run's use of a transfer (what ``Transfer.start_run`` returns)."""
+
+    def start_run(self, world: FiniteWorld, n_ids: int) -> TransferRun: ...
+
+    def bundles(self) -> tuple[kb.Advice, kb.IdentInputs, kb.IdentState]: ...
+
+
+class Transfer(Protocol):
+    """What :meth:`QLearner.learn` needs of its ``transfer`` argument."""
+
+    def start_run(self, world: FiniteWorld, n_ids: int) -> TransferRun: ...
+
+    def initial_q(self) -> np.ndarray: ...
+
+
+class PastPolicy(Protocol):
+    """What :meth:`QLearner.learn` needs of its ``reuse`` argument (e.g.
+    :class:`fconcepts.transfer.PolicyReuse`)."""
+
+    policy: np.ndarray
+    psi: float
+    upsilon: float
 
 
 @dataclass(frozen=True)
@@ -114,6 +143,9 @@ class LearningResult:
     outcome_counts : ndarray of shape (n_outcomes,), int64, or None
         With ``record_outcomes``: how often each world outcome was drawn (the agent's own
         experience, from which :class:`fconcepts.identification.SourceModel` is built).
+    transfer_run : object or None
+        The transfer run these episodes used (``transfer.start_run(...)``); pass it as
+        ``transfer`` to a later :meth:`QLearner.learn` to continue its identification state.
     """
 
     returns: np.ndarray
@@ -127,6 +159,7 @@ class LearningResult:
     level_advised: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
     level_optimal: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
     outcome_counts: np.ndarray | None = None
+    transfer_run: Any = None
 
     @property
     def n_cut(self) -> int:
@@ -141,6 +174,19 @@ def rng_state(seed: SeedLike) -> np.ndarray:
     if not state.any():  # the all-zero state is the one xoshiro cannot leave
         state[0] = 1
     return state
+
+
+def world_bundle(world: FiniteWorld) -> kb.World:
+    """The kernel's :class:`~fconcepts._kernels.bundles.World` of a finite world (its outcome
+    tables, ``WORLD_TABLES``)."""
+    return kb.World(WORLD_TABLES, int(world.n_actions), world.offsets, world.prob,
+                    world.next_state, world.reward, world.terminal, np.cumsum(world.start))
+
+
+def sensor_bundle(percept: np.ndarray) -> kb.Sensor:
+    """The kernel's :class:`~fconcepts._kernels.bundles.Sensor` of a percept table (world
+    state -> id, ``SENSOR_TABLE``)."""
+    return kb.Sensor(SENSOR_TABLE, np.ascontiguousarray(percept, dtype=np.int64))
 
 
 def _as_percept(world: FiniteWorld, percept: np.ndarray | None) -> tuple[np.ndarray, int]:
@@ -193,15 +239,11 @@ class QLearner:
         self.C = np.zeros(shape, dtype=np.int64)
         self._mean = np.zeros(shape)
         self._m2 = np.zeros(shape)
-        self._start_cdf = np.cumsum(self.world.start)
+        self._world = world_bundle(self.world)
+        self._sensor = sensor_bundle(self._percept)
         self.episodes_done = 0
         self.steps_done = 0
         self._rng: np.ndarray | None = None
-        # the target's own identification state (issue 7), kept across learn() calls
-        self._rsum = np.zeros(shape)
-        self._rsq = np.zeros(shape)
-        self._belief = np.zeros((0, 0))  # soft counts (n_ids, X) of the localisation filter
-        self._belief_tot = np.zeros(0)
 
     def variance(self) -> np.ndarray:
         """Sample variance of the TD targets of each pair (NaN with fewer than two)."""
@@ -209,17 +251,20 @@ class QLearner:
             return np.where(self.C >= 2, self._m2 / np.maximum(self.C - 1, 1), np.nan)
 
     def learn(self, n_episodes: int, seed: SeedLike = None,
-              transfer: TransferPolicy | None = None,
+              transfer: Transfer | TransferRun | None = None,
               optimal: np.ndarray | None = None,
-              reuse: PolicyReuse | None = None,
+              reuse: PastPolicy | None = None,
               record_outcomes: bool = False) -> LearningResult:
         """Run ``n_episodes`` episodes; return their outcomes and the tables after them.
 
         Wraps :func:`fconcepts._kernels.learning.run_episodes`. ``seed`` seeds the random
         stream on the first call (later calls continue it unless a seed is given again).
-        ``transfer`` lets a concept hierarchy choose actions (SPEC 7). ``optimal`` (n_states,
-        n_actions) bool marks the world's optimal actions, to score the advice (diagnostic).
-        ``reuse`` is a known-mapping baseline: pi-reuse of a past policy over world states.
+        ``transfer`` lets a concept hierarchy choose actions (SPEC 7): a
+        :class:`fconcepts.transfer.TransferPolicy` starts a new transfer run (its
+        identification state fresh); the run of an earlier call
+        (``LearningResult.transfer_run``) continues it. ``optimal`` (n_states, n_actions) bool
+        marks the world's optimal actions, to score the advice (diagnostic). ``reuse`` is a
+        known-mapping baseline: pi-reuse of a past policy over world states.
         ``record_outcomes`` counts the outcomes drawn (``LearningResult.outcome_counts``).
         """
         require(int(n_episodes) == n_episodes and n_episodes >= 1,
@@ -227,51 +272,23 @@ class QLearner:
         n_episodes = int(n_episodes)
         if seed is not None or self._rng is None:
             self._rng = rng_state(seed)
-        w, cfg, m = self.world, self.config, self.world.n_actions
-        from fconcepts.transfer import TransferPolicy, kernel_arrays
-
-        if transfer is not None and not isinstance(transfer, TransferPolicy):
-            raise InputError("transfer must be a fconcepts.transfer.TransferPolicy")
-        t = kernel_arrays(transfer, w, m)
-        if optimal is None:
-            opt = np.zeros((0, m), dtype=np.bool_)
+        cfg, m = self.config, self.world.n_actions
+        run = self._transfer_run(transfer)
+        if run is None:
+            advice, ident = kb.no_advice(m), kb.no_identification(m)
+            ident_state = kb.no_identification_state()
         else:
-            opt = np.ascontiguousarray(optimal, dtype=np.bool_)
-            require(opt.shape == (w.n_states, m),
-                    f"optimal must have shape ({w.n_states}, {m}), got {opt.shape}")
-        out = (np.zeros(n_episodes), np.zeros(n_episodes, np.int64),
-               np.zeros(n_episodes, np.bool_), np.zeros(n_episodes, np.int64),
-               np.zeros(n_episodes, np.int64))
-        per_level = (np.zeros(t.H + 1, np.int64), np.zeros(t.H + 1, np.int64))
-        if reuse is None:
-            r_policy, psi0, upsilon = np.zeros(0, np.int64), 0.0, 1.0
-        else:
-            r_policy = np.ascontiguousarray(reuse.policy, dtype=np.int64)
-            require(r_policy.shape == (w.n_states,) and bool(np.all((r_policy >= 0)
-                                                                    & (r_policy < m))),
-                    f"reuse policy must give an action in [0, {m}) for each of the world's "
-                    f"{w.n_states} states")
-            psi0, upsilon = float(reuse.psi), float(reuse.upsilon)
+            advice, ident, ident_state = run.bundles()
+        out = self._outputs(n_episodes, advice.H, optimal, record_outcomes)
         by_steps = cfg.tau_unit == "step"
-        n_x = t.prior.shape[0]
-        if t.ident_mode == IDENT_LOCALISE and self._belief.shape != (self.n_ids, n_x):
-            self._belief, self._belief_tot = np.zeros((self.n_ids, n_x)), np.zeros(self.n_ids)
-        loc = t.ident_mode == IDENT_LOCALISE
-        belief = self._belief if loc else np.zeros((0, 0))
-        belief_tot = self._belief_tot if loc else np.zeros(0)
-        counts = np.zeros(w.n_outcomes if record_outcomes else 0, np.int64)
-        steps = run_episodes(
-            w.offsets, w.prob, w.next_state, w.reward, w.terminal, self._start_cdf, self._percept,
-            self.Q, self.U, self.C, self._mean, self._m2, self._rng,
+        params = kb.LearnParams(
             float(cfg.alpha), float(cfg.gamma), float(cfg.K), float(cfg.U0),
             float(cfg.tau_scale), float(cfg.tau_decay), float(cfg.tau_min), by_steps,
-            self.steps_done if by_steps else self.episodes_done,
-            n_episodes, int(cfg.max_steps),
-            t.H, t.center_q, t.center_w, t.action_values, t.level_offsets, t.top, t.tau,
-            t.level_mode, t.query_mode, t.query_q, t.query_u, opt, r_policy, psi0, upsilon,
-            t.ident_mode, t.ident_par, t.sig_level, t.sig_mean, t.sig_var, t.sig_logprior,
-            self._rsum, self._rsq, t.mod_off, t.mod_p, t.mod_next, t.mod_r, t.src_q, t.prior,
-            belief, belief_tot, *out, *per_level, counts)
+            int(cfg.max_steps), n_episodes,
+            int(self.steps_done if by_steps else self.episodes_done))
+        tables = kb.Tables(self.Q, self.U, self.C, self._mean, self._m2)
+        steps = run_episodes(self._world, self._sensor, tables, params, advice, ident,
+                             ident_state, self._reuse(reuse), out, self._rng)
         self.episodes_done += n_episodes
         self.steps_done += int(steps)
         if not np.all(np.isfinite(self.Q)):
@@ -282,14 +299,54 @@ class QLearner:
             raise FloatingPointError(
                 "U became NaN or infinite (the variance of the TD targets overflows): the "
                 "rewards are too large; rescale the rewards or lower gamma")
-        return LearningResult(*out, Q=self.Q.copy(), U=self.U.copy(), C=self.C.copy(),
-                              level_advised=per_level[0], level_optimal=per_level[1],
-                              outcome_counts=counts if record_outcomes else None)
+        return LearningResult(out.returns, out.lengths, out.cut, out.advised,
+                              out.advised_optimal, Q=self.Q.copy(), U=self.U.copy(),
+                              C=self.C.copy(), level_advised=out.level_advised,
+                              level_optimal=out.level_optimal,
+                              outcome_counts=out.outcome_counts if record_outcomes else None,
+                              transfer_run=run)
+
+    def _transfer_run(self, transfer: Transfer | TransferRun | None) -> TransferRun | None:
+        """The transfer run of a ``learn`` call (None without transfer)."""
+        if transfer is None:
+            return None
+        if not callable(getattr(transfer, "start_run", None)):
+            raise InputError("transfer must be a fconcepts.transfer.TransferPolicy (or the "
+                             f"transfer_run of an earlier result), got {type(transfer).__name__}")
+        return transfer.start_run(self.world, self.n_ids)
+
+    def _outputs(self, n_episodes: int, H: int, optimal: np.ndarray | None,
+                 record_outcomes: bool) -> kb.Outputs:
+        """The kernel's output arrays (zeros) and the scoring table ``optimal``, checked."""
+        w, m = self.world, self.world.n_actions
+        if optimal is None:
+            opt = np.zeros((0, m), dtype=np.bool_)
+        else:
+            opt = np.ascontiguousarray(optimal, dtype=np.bool_)
+            require(opt.shape == (w.n_states, m),
+                    f"optimal must have shape ({w.n_states}, {m}), got {opt.shape}")
+        return kb.Outputs(opt, np.zeros(n_episodes), np.zeros(n_episodes, np.int64),
+                          np.zeros(n_episodes, np.bool_), np.zeros(n_episodes, np.int64),
+                          np.zeros(n_episodes, np.int64), np.zeros(H + 1, np.int64),
+                          np.zeros(H + 1, np.int64),
+                          np.zeros(w.n_outcomes if record_outcomes else 0, np.int64))
+
+    def _reuse(self, reuse: PastPolicy | None) -> kb.Reuse:
+        """The kernel's pi-reuse bundle, checked against the world."""
+        if reuse is None:
+            return kb.no_reuse()
+        w, m = self.world, self.world.n_actions
+        r_policy = np.ascontiguousarray(reuse.policy, dtype=np.int64)
+        require(r_policy.shape == (w.n_states,) and bool(np.all((r_policy >= 0)
+                                                                & (r_policy < m))),
+                f"reuse policy must give an action in [0, {m}) for each of the world's "
+                f"{w.n_states} states")
+        return kb.Reuse(r_policy, float(reuse.psi), float(reuse.upsilon))
 
 
 def learn(world: FiniteWorld, n_episodes: int, *, percept: np.ndarray | None = None,
           config: LearnerConfig | None = None, seed: SeedLike = None,
-          transfer: TransferPolicy | None = None,
+          transfer: Transfer | None = None,
           q_init: np.ndarray | None = None, record_outcomes: bool = False) -> LearningResult:
     """Learn ``n_episodes`` from scratch on ``world``: a one-call form of :class:`QLearner`.
 

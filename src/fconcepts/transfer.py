@@ -6,61 +6,37 @@ concept of level ``H - M`` nearest to the target's own functional point of that 
 action (softmax over its ``action_values``); afterwards the target's own Q does. The target's Q
 starts at the top concept's ``action_values`` (step 2). The concepts only choose actions; the
 Q-learning update is unchanged, so convergence is kept.
+
+The learner knows nothing of this module: for each target run it calls
+:meth:`TransferPolicy.start_run`, whose :class:`TransferRun` hands the kernel its
+:class:`fconcepts._kernels.bundles.Advice` bundle, the identification inputs and the run's own
+identification state.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
-from fconcepts._kernels.identification import (
+from fconcepts._kernels import bundles as kb
+from fconcepts._kernels.advice import (
     HANDOVER_EXPLORE,
     HANDOVER_OFF,
     HANDOVER_SEED,
     HANDOVER_UNTRIED,
-    IDENT_LOCALISE,
-    IDENT_NONE,
-    N_PAR,
-    P_ADVISE,
-    P_FADE,
-    P_HANDOVER,
+    LEVEL_FLAT,
+    LEVEL_PAPER,
+    QUERY_GIVEN,
+    QUERY_OWN,
 )
-from fconcepts._kernels.learning import LEVEL_FLAT, LEVEL_PAPER, QUERY_GIVEN, QUERY_OWN
+from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE
 from fconcepts.errors import require
 from fconcepts.worlds.base import FiniteWorld
 
 _LEVEL_MODES = {"hierarchy": LEVEL_PAPER, "flat": LEVEL_FLAT}
 HANDOVER_MODES = {"off": HANDOVER_OFF, "seed": HANDOVER_SEED, "explore": HANDOVER_EXPLORE,
                   "untried": HANDOVER_UNTRIED}
-
-
-class _KernelTransfer(NamedTuple):
-    H: int
-    center_q: np.ndarray
-    center_w: np.ndarray  # 1 / (center_u + 1): the kernel's form of eq. 15
-    action_values: np.ndarray
-    level_offsets: np.ndarray
-    top: int
-    tau: float
-    level_mode: int
-    query_mode: int
-    query_q: np.ndarray
-    query_u: np.ndarray
-    # identification (issue 7): all indexed by concept rows or the source's own ids
-    ident_mode: int
-    ident_par: np.ndarray
-    sig_level: int
-    sig_mean: np.ndarray
-    sig_var: np.ndarray
-    sig_logprior: np.ndarray
-    mod_off: np.ndarray
-    mod_p: np.ndarray
-    mod_next: np.ndarray
-    mod_r: np.ndarray
-    src_q: np.ndarray
-    prior: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,6 +129,83 @@ class TransferPolicy:
             return np.zeros(self.n_actions)
         return np.array(self._arrays.action_values[self._arrays.top], dtype=np.float64)
 
+    def start_run(self, world: FiniteWorld, n_ids: int) -> TransferRun:
+        """A new target run of this policy in ``world`` with ``n_ids`` target ids: its kernel
+        bundles, and an identification state of its own (fresh; never shared by runs).
+
+        :meth:`fconcepts.learning.QLearner.learn` calls it; pass the run it returns
+        (``LearningResult.transfer_run``) to a later call to continue the run.
+        """
+        m = world.n_actions
+        ident = self.identification
+        if ident is None:
+            inputs, state = kb.no_identification(m), kb.no_identification_state()
+        else:
+            inputs, state = ident.kernel_bundle(m), ident.start_state(n_ids, m)
+        return TransferRun(self, self.advice_bundle(world), inputs, state, int(n_ids),
+                           world.n_states)
+
+    def advice_bundle(self, world: FiniteWorld) -> kb.Advice:
+        """The kernel's :class:`~fconcepts._kernels.bundles.Advice`: the hierarchy and the
+        schedule (levels, query points, advice length, fading, hand-over) in ``world``."""
+        a, m = self.arrays, world.n_actions
+        require(self.n_actions == m,
+                f"the hierarchy has {self.n_actions} actions, the world {m}: a concept "
+                "file must come from a source agent with the world's actions")
+        qq = qu = np.zeros((0, m))
+        mode = QUERY_OWN
+        if self.query_points is not None:
+            qq, qu = (np.ascontiguousarray(x, dtype=np.float64) for x in self.query_points)
+            require(qq.shape == (world.n_states, m) and qu.shape == qq.shape,
+                    f"query_points must both have shape ({world.n_states}, {m})")
+            mode = QUERY_GIVEN
+        return kb.Advice(
+            self.n_levels,
+            np.ascontiguousarray(a.center_q, dtype=np.float64),
+            1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0),
+            np.ascontiguousarray(a.action_values, dtype=np.float64),
+            np.ascontiguousarray(a.level_offsets, dtype=np.int64),
+            int(a.top), float(self.tau or 0.0), _LEVEL_MODES[self.levels], mode, qq, qu,
+            int(self.advise_visits or self.n_levels), bool(self.fade),
+            HANDOVER_MODES[self.handover])
+
+
+@dataclass(eq=False)
+class TransferRun:
+    """One target run of a :class:`TransferPolicy` (made by :meth:`TransferPolicy.start_run`).
+
+    It holds the kernel bundles the learner runs with and the run's own identification state
+    (``state``: the target's reward sums and the localisation filter's soft counts, updated
+    in place by the kernel), so that the policy and its identification, shared by all runs of
+    a case, hold no per-run state. Passing the run again to
+    :meth:`fconcepts.learning.QLearner.learn` continues it.
+    """
+
+    policy: TransferPolicy
+    advice: kb.Advice
+    ident: kb.IdentInputs
+    state: kb.IdentState
+    n_ids: int
+    n_world_states: int
+
+    def start_run(self, world: FiniteWorld, n_ids: int) -> TransferRun:
+        """This run itself, continued (checked to be of the same world and target ids)."""
+        m = self.advice.center_q.shape[1]
+        require(world.n_states == self.n_world_states and int(n_ids) == self.n_ids
+                and world.n_actions == m,
+                f"this transfer run belongs to a target with {self.n_ids} ids in a world of "
+                f"{self.n_world_states} states and {m} actions, not {n_ids} ids in one of "
+                f"{world.n_states} states and {world.n_actions} actions")
+        return self
+
+    def bundles(self) -> tuple[kb.Advice, kb.IdentInputs, kb.IdentState]:
+        """The kernel's advice, identification inputs and identification state."""
+        return self.advice, self.ident, self.state
+
+    def initial_q(self) -> np.ndarray:
+        """The policy's initial Q row (SPEC 7 step 2)."""
+        return self.policy.initial_q()
+
 
 @dataclass(frozen=True, eq=False)
 class PolicyReuse:
@@ -180,65 +233,3 @@ class PolicyReuse:
     def __post_init__(self) -> None:
         require(0.0 <= self.psi <= 1.0, f"psi must lie in [0, 1], got {self.psi}")
         require(0.0 <= self.upsilon <= 1.0, f"upsilon must lie in [0, 1], got {self.upsilon}")
-
-
-def _schedule_params(policy: TransferPolicy, par: np.ndarray) -> np.ndarray:
-    """Write the policy's schedule options (hand-over, advice length, fading) into the
-    kernel's parameter vector ``par``, in place; returns it."""
-    par[P_HANDOVER] = HANDOVER_MODES[policy.handover]
-    par[P_ADVISE] = policy.advise_visits or 0
-    par[P_FADE] = float(policy.fade)
-    return par
-
-
-def _ident_arrays(policy: TransferPolicy | None, n_actions: int) -> tuple:
-    """The identification inputs of the kernel (empty when off)."""
-    e1, e2 = np.zeros(0), np.zeros((0, n_actions))
-    ident = None if policy is None else policy.identification
-    if ident is None:
-        par = np.zeros(N_PAR)
-        if policy is not None:
-            _schedule_params(policy, par)
-        return (IDENT_NONE, par, 1, e2, e2, e1, np.zeros(1, np.int64), e1,
-                np.zeros(0, np.int64), e1, e2, e1)
-    f = np.ascontiguousarray
-    sig = [f(a, dtype=np.float64) if a is not None else e for a, e in
-           ((ident.sig_mean, e2), (ident.sig_var, e2), (ident.sig_logprior, e1))]
-    if ident.mode == IDENT_LOCALISE:
-        mod = ident.model
-        require(mod.n_actions == n_actions, "the source model has another number of actions")
-        loc = (f(mod.off, dtype=np.int64), f(mod.p, dtype=np.float64),
-               f(mod.next, dtype=np.int64), f(mod.r, dtype=np.float64),
-               f(ident.src_q, dtype=np.float64), f(ident.prior, dtype=np.float64))
-    else:
-        loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
-    par = _schedule_params(policy, ident.params())
-    return (int(ident.mode), par, int(ident.sig_level), *sig, *loc)
-
-
-def kernel_arrays(policy: TransferPolicy | None, world: FiniteWorld,
-                  n_actions: int) -> _KernelTransfer:
-    """The kernel's transfer arguments; ``H = 0`` (no transfer) when ``policy`` is None."""
-    empty = np.zeros((0, n_actions))
-    if policy is None:
-        return _KernelTransfer(0, empty, empty, empty, np.zeros(1, np.int64), 0, 0.0,
-                               LEVEL_PAPER, QUERY_OWN, empty, empty,
-                               *_ident_arrays(None, n_actions))
-    a = policy.arrays
-    require(policy.n_actions == n_actions,
-            f"the hierarchy has {policy.n_actions} actions, the world {n_actions}: a concept "
-            "file must come from a source agent with the world's actions")
-    qq, qu, mode = empty, empty, QUERY_OWN
-    if policy.query_points is not None:
-        qq, qu = (np.ascontiguousarray(x, dtype=np.float64) for x in policy.query_points)
-        require(qq.shape == (world.n_states, n_actions) and qu.shape == qq.shape,
-                f"query_points must both have shape ({world.n_states}, {n_actions})")
-        mode = QUERY_GIVEN
-    return _KernelTransfer(
-        policy.n_levels,
-        np.ascontiguousarray(a.center_q, dtype=np.float64),
-        1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0),
-        np.ascontiguousarray(a.action_values, dtype=np.float64),
-        np.ascontiguousarray(a.level_offsets, dtype=np.int64),
-        int(a.top), float(policy.tau or 0.0), _LEVEL_MODES[policy.levels], mode, qq, qu,
-        *_ident_arrays(policy, n_actions))

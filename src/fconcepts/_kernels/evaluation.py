@@ -1,37 +1,40 @@
 """Greedy roll-outs of a fixed Q table (no learning), to check a source agent's convergence."""
 
 import numba as nb
+import numpy as np
 
-from fconcepts._kernels.rng import sample_outcome, sample_start
+from fconcepts._kernels.world import reset, sense, state_size, step
 
 
 @nb.njit(cache=True)
-def greedy_rollouts(offsets, prob, next_state, reward, terminal, start_cdf, percept, Q,
-                    n_episodes, max_steps, rng_state, out_return, out_length, out_success):
-    """Follow ``argmax_a Q[percept[s], a]`` (ties: lowest action) for ``n_episodes`` episodes.
+def greedy_rollouts(world, sensor, Q, n_episodes, max_steps, rng_state, out_return, out_length,
+                    out_success):
+    """Follow ``argmax_a Q[sense(s), a]`` (ties: lowest action) for ``n_episodes`` episodes.
 
-    Outputs per episode: return, length and whether a terminal state was reached.
+    ``world`` and ``sensor`` are :class:`fconcepts._kernels.bundles.World` and
+    :class:`~fconcepts._kernels.bundles.Sensor` bundles, stepped through
+    :mod:`fconcepts._kernels.world`. Outputs per episode: return, length and whether a
+    terminal state was reached.
     """
     m = Q.shape[1]
+    xs = np.empty(state_size(world))  # the world's float state (none for tables)
     for ep in range(n_episodes):
-        s_w = sample_start(start_cdf, rng_state)
+        s_w = reset(world, xs, rng_state)
         ret = 0.0
         steps = 0
         done = False
         while steps < max_steps:
-            s = percept[s_w]
+            s = sense(sensor, s_w, xs)
             a = 0
             for i in range(1, m):
                 if Q[s, i] > Q[s, a]:
                     a = i
-            j = s_w * m + a
-            k = sample_outcome(prob, offsets[j], offsets[j + 1], rng_state)
-            ret += reward[k]
+            s_w, r, end, _ = step(world, s_w, xs, a, rng_state)
+            ret += r
             steps += 1
-            if terminal[k]:
+            if end:
                 done = True
                 break
-            s_w = next_state[k]
         out_return[ep] = ret
         out_length[ep] = steps
         out_success[ep] = done

@@ -8,39 +8,23 @@ state ids ``x`` or by concept rows. No function takes a world state. Wrapped by
 
 The source's empirical model is a CSR list per ``(x, a)`` (row ``x * m + a``) of outcomes with
 probability ``mod_p``, next source id ``mod_next`` (-1: the episode ended) and reward ``mod_r``.
-A pair the source never tried has no outcome and is uninformative.
+A pair the source never tried has no outcome and is uninformative. These arrays, the mode and
+its options come in an :class:`fconcepts._kernels.bundles.IdentInputs` bundle (``ident``), the
+target's own per-run counts in an :class:`fconcepts._kernels.bundles.IdentState` (``state``).
 """
 
 import numba as nb
 import numpy as np
 
-# ident_mode of run_episodes
+# IdentInputs.mode
 IDENT_NONE = 0  # the paper's lookup (SPEC 7)
 IDENT_SIGNATURE = 1  # reward-signature: match the observed mean rewards per action
 IDENT_LOCALISE = 2  # localisation: a posterior over the source's own states
 
-# indices into the float parameter vector ident_par
-P_EPS = 0  # localisation: prediction floor epsilon (soundness under noise / model error)
-P_C0 = 1  # localisation: pseudo-count c0 of the emission estimate
-P_KAPPA = 2  # localisation: tempering exponent kappa of the emission
-P_NOISE = 3  # reward-signature: observation noise variance added to a concept's spread
-P_HANDOVER = 4  # what happens to Q(s) when the advice of s ends: one of the HANDOVER_* codes
-P_ADVISE = 5  # advise while M < this many visits (0: H, the paper's schedule)
-P_SAMPLE = 6  # localisation: 1 = advise with one source state drawn from the posterior
-P_FADE = 7  # 1 = take the advice with probability 1 - M / (advice length), else own softmax
-P_GATE = 8  # localisation: advise only when the posterior puts this much mass on one best action
-N_PAR = 9
-
-# hand-over modes (ident_par[P_HANDOVER]) when the advice of a state ends (M reaches H)
-HANDOVER_OFF = 0  # nothing: "the concepts only choose actions" (the paper)
-HANDOVER_SEED = 1  # Q(s) overwritten with the advised values
-HANDOVER_EXPLORE = 2  # untried actions of s raised to the best tried value (optimistic)
-HANDOVER_UNTRIED = 3  # untried actions of s set to their advised values
-
 REWARD_TOL = 1e-9  # rewards are matched exactly (the worlds' rewards are discrete)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _emit_and_record(s, pred, prior, counts, tot, c0, kappa, filt):
     """``filt = normalise(pred * E[:, s]^kappa)``, then ``counts[s] += filt``, ``tot[s] += 1``.
 
@@ -69,28 +53,21 @@ def _emit_and_record(s, pred, prior, counts, tot, c0, kappa, filt):
     tot[s] += 1.0
 
 
-@nb.njit(cache=True)
-def filter_start(s, prior, counts, tot, c0, kappa, filt):
-    """The filter at an episode's first state ``s``: ``prior * E[:, s]^kappa``, normalised."""
-    _emit_and_record(s, prior, prior, counts, tot, c0, kappa, filt)
+@nb.njit(cache=True, _nrt=False)
+def filter_start(s, ident, state, filt):
+    """The filter at an episode's first state ``s``: ``prior * E[:, s]^kappa``, normalised
+    (the soft counts ``state.belief`` and ``state.belief_tot`` of ``s`` are updated)."""
+    _emit_and_record(s, ident.prior, ident.prior, state.belief, state.belief_tot, ident.c0,
+                     ident.kappa, filt)
 
 
-@nb.njit(cache=True)
-def filter_step(filt, a, r, s2, m, mod_off, mod_p, mod_next, mod_r, prior, counts, tot, c0,
-                kappa, eps, pred):
-    """One step of the localisation filter, in place: the target took ``a`` from the state
-    whose filter is ``filt``, saw reward ``r`` and its (non-final) next id ``s2``.
-
-    ``pred(x') = sum_x filt[x] sum_o p_o [r_o = r] [x'_o = x']`` (the source's model),
-    normalised and mixed with the prior, ``(1 - eps) pred + eps prior`` (sound under noise and
-    model error; the prior alone if no source state predicts ``r``); then the emission of
-    ``s2`` (:func:`_emit_and_record`).
-    """
-    n_x = filt.shape[0]
-    for x in range(n_x):
-        pred[x] = 0.0
+@nb.njit(cache=True, _nrt=False)
+def _predict(filt, a, r, m, ident, pred):
+    """``pred += sum_x filt[x] sum_o p_o [r_o = r] [x'_o = x']`` over the model's outcome
+    lists; returns the total added."""
+    mod_off, mod_p, mod_next, mod_r = ident.mod_off, ident.mod_p, ident.mod_next, ident.mod_r
     total = 0.0
-    for x in range(n_x):
+    for x in range(filt.shape[0]):
         bx = filt[x]
         if bx <= 0.0:
             continue
@@ -101,16 +78,36 @@ def filter_step(filt, a, r, s2, m, mod_off, mod_p, mod_next, mod_r, prior, count
                 w = bx * mod_p[o]
                 pred[nx] += w
                 total += w
+    return total
+
+
+@nb.njit(cache=True, _nrt=False)
+def filter_step(filt, a, r, s2, m, ident, state, pred):
+    """One step of the localisation filter, in place: the target took ``a`` (of ``m``
+    actions) from the state whose filter is ``filt``, saw reward ``r`` and its (non-final)
+    next id ``s2``.
+
+    ``pred(x') = sum_x filt[x] sum_o p_o [r_o = r] [x'_o = x']`` (the source's model
+    ``ident.mod_*``), normalised and mixed with the prior, ``(1 - eps) pred + eps prior``
+    (sound under noise and model error; the prior alone if no source state predicts ``r``);
+    then the emission of ``s2`` (:func:`_emit_and_record`). ``pred`` is scratch space.
+    """
+    prior, eps = ident.prior, ident.eps
+    n_x = filt.shape[0]
+    for x in range(n_x):
+        pred[x] = 0.0
+    total = _predict(filt, a, r, m, ident, pred)
     if total > 0.0:
         for x in range(n_x):
             pred[x] = (1.0 - eps) * pred[x] / total + eps * prior[x]
     else:
         for x in range(n_x):
             pred[x] = prior[x]
-    _emit_and_record(s2, pred, prior, counts, tot, c0, kappa, filt)
+    _emit_and_record(s2, pred, prior, state.belief, state.belief_tot, ident.c0, ident.kappa,
+                     filt)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def belief_values(b, src_q, out):
     """``out[a] = sum_x b[x] src_q[x, a]``: the posterior mean of the source's values."""
     m = out.shape[0]
@@ -124,7 +121,7 @@ def belief_values(b, src_q, out):
             out[i] += bx * src_q[x, i]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def belief_confidence(b, src_best, buf):
     """The largest posterior mass on one action being the source's greedy action:
     ``max_a sum_x b[x] [src_best[x] = a]`` (``buf``: scratch of the number of actions)."""
@@ -140,7 +137,7 @@ def belief_confidence(b, src_best, buf):
     return best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def belief_sample(b, src_q, out, u):
     """``out = src_q[x]`` for the source state ``x`` drawn from the posterior ``b`` (which
     sums to 1) by the uniform number ``u`` in [0, 1): posterior (Thompson) sampling."""
@@ -158,15 +155,19 @@ def belief_sample(b, src_q, out, u):
         out[i] = src_q[x, i]
 
 
-@nb.njit(cache=True)
-def signature_concept(s, C, rsum, rsq, lo, hi, sig_mean, sig_var, sig_logprior, noise_var):
+@nb.njit(cache=True, _nrt=False)
+def signature_concept(s, C, state, lo, hi, ident):
     """The concept among rows ``lo:hi`` whose reward signature best explains the rewards the
     target saw in ``s`` (MAP under a Gaussian model; ties to the lowest row).
 
-    For each tried action a (n = C[s, a] rewards, mean rbar, mean square rsq / n) the
-    log-likelihood of concept c is ``-n/2 (log v + ((rbar - mu)^2 + s2) / v)`` with
-    ``v = sig_var[c, a] + noise_var`` and ``s2`` the target's own spread; plus the log prior.
+    For each tried action a (n = C[s, a] rewards, mean rbar, mean square rsq / n, from
+    ``state.rsum, state.rsq``) the log-likelihood of concept c is ``-n/2 (log v + ((rbar -
+    mu)^2 + s2) / v)`` with ``v = ident.sig_var[c, a] + ident.noise_var`` and ``s2`` the
+    target's own spread; plus the log prior ``ident.sig_logprior``.
     """
+    rsum, rsq = state.rsum, state.rsq
+    sig_mean, sig_var, sig_logprior = ident.sig_mean, ident.sig_var, ident.sig_logprior
+    noise_var = ident.noise_var
     m = C.shape[1]
     best = lo
     best_ll = -np.inf

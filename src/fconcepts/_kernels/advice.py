@@ -1,0 +1,135 @@
+"""The advice of a source hierarchy (SPEC 7 step 3) and the hand-over when it ends.
+
+Called from :func:`fconcepts._kernels.learning.run_episodes`; the hierarchy and its schedule
+come in an :class:`fconcepts._kernels.bundles.Advice` bundle (``advice``), the learner's tables
+in :class:`~fconcepts._kernels.bundles.Tables`, the identification (issue 7) in
+:class:`~fconcepts._kernels.bundles.IdentInputs` and
+:class:`~fconcepts._kernels.bundles.IdentState`, scratch space in
+:class:`~fconcepts._kernels.bundles.Scratch`.
+"""
+
+import numba as nb
+import numpy as np
+
+from fconcepts._kernels.identification import (
+    IDENT_LOCALISE,
+    IDENT_SIGNATURE,
+    belief_sample,
+    belief_values,
+    signature_concept,
+)
+
+# Advice.level_mode: which hierarchy level advises a state visited M < H times
+LEVEL_PAPER = 0  # level H - M (SPEC 7 step 3)
+LEVEL_FLAT = 1  # always level 1
+
+# Advice.query_mode: whose functional point looks up the nearest concept
+QUERY_OWN = 0  # the target's own point of its state (the paper)
+QUERY_GIVEN = 1  # a point given per *world* state (diagnostic oracle-query)
+
+# Advice.handover: what happens to Q(s) when the advice of s ends (M reaches the advice length)
+HANDOVER_OFF = 0  # nothing: "the concepts only choose actions" (the paper)
+HANDOVER_SEED = 1  # Q(s) overwritten with the advised values
+HANDOVER_EXPLORE = 2  # untried actions of s raised to the best tried value (optimistic)
+HANDOVER_UNTRIED = 3  # untried actions of s set to their advised values
+
+
+@nb.njit(cache=True, _nrt=False)
+def nearest_concept(q_row, w_row, lo, hi, center_q, center_w):
+    """Nearest concept among rows ``lo:hi`` to the point ``q_row`` (eq. 14, 15).
+
+    Eq. 15 as ``|q_i - Q_i| * (w_i * W_i)`` with the reciprocals ``w = 1 / (u + 1)`` of the
+    point and ``W = 1 / (U + 1)`` of the concepts computed beforehand: products, not
+    divisions, in the hot loop (equal to the quotient up to rounding). Ties go to the lowest
+    row.
+    """
+    m = q_row.shape[0]
+    best = lo
+    best_d = np.inf
+    for c in range(lo, hi):
+        acc = 0.0
+        for i in range(m):
+            d = abs(q_row[i] - center_q[c, i]) * (w_row[i] * center_w[c, i])
+            acc += d * d
+        if acc < best_d:
+            best_d = acc
+            best = c
+    return best
+
+
+@nb.njit(cache=True, _nrt=False)
+def advising_concept(s, s_w, M, tables, advice, point_q, point_w):
+    """The concept that advises state ``s`` (world state ``s_w``) visited ``M < H`` times:
+    the paper's lookup (SPEC 7 step 3). ``point_q, point_w`` are scratch space (m,)."""
+    Q, U = tables.Q, tables.U
+    level = 1 if advice.level_mode == LEVEL_FLAT else advice.H - M
+    lo = advice.level_offsets[level - 1]
+    hi = advice.level_offsets[level]
+    m = Q.shape[1]
+    if advice.query_mode == QUERY_GIVEN:
+        for i in range(m):
+            point_w[i] = 1.0 / (advice.query_u[s_w, i] + 1.0)
+        return nearest_concept(advice.query_q[s_w], point_w, lo, hi, advice.center_q,
+                               advice.center_w)
+    norm = 0.0
+    for i in range(m):
+        norm += Q[s, i] * Q[s, i]
+    norm = np.sqrt(norm)
+    if norm == 0.0:
+        return advice.top  # L = 0: no functional point yet (SPEC 7 step 3)
+    for i in range(m):
+        point_q[i] = Q[s, i] / norm
+        point_w[i] = 1.0 / (U[s, i] / norm + 1.0)  # u = U / L (eq. 6)
+    return nearest_concept(point_q, point_w, lo, hi, advice.center_q, advice.center_w)
+
+
+@nb.njit(cache=True, _nrt=False)
+def advice_row(s, s_w, M, tables, advice, ident, state, scratch, u):
+    """What the advice of state ``s`` (visited ``M`` times) acts on: a row of
+    ``advice.action_values`` (the paper's lookup, or reward-signature's concept), or -1 when
+    localising: then the values are the posterior mean of the source's values under the
+    filter ``scratch.filt`` (with ``ident.sample`` and ``u >= 0``: the values of one source
+    state drawn from it by the uniform ``u``), written into ``scratch.adv``.
+
+    ``s_w`` is read only by the diagnostic ``QUERY_GIVEN``.
+    """
+    if ident.mode == IDENT_LOCALISE:
+        if u >= 0.0:
+            belief_sample(scratch.filt, ident.src_q, scratch.adv, u)
+        else:
+            belief_values(scratch.filt, ident.src_q, scratch.adv)
+        return -1
+    if ident.mode == IDENT_SIGNATURE and M > 0:
+        off = advice.level_offsets
+        return signature_concept(s, tables.C, state, off[ident.sig_level - 1],
+                                 off[ident.sig_level], ident)
+    return advising_concept(s, s_w, M, tables, advice, scratch.point_q, scratch.point_w)
+
+
+@nb.njit(cache=True, _nrt=False)
+def hand_over(s, s_w, tables, advice, ident, state, scratch):
+    """Rewrite ``Q(s)`` when the advice of ``s`` ends, by ``advice.handover``.
+
+    ``HANDOVER_SEED``: every action takes its advised value. ``HANDOVER_UNTRIED``: only the
+    actions never tried in ``s`` do. ``HANDOVER_EXPLORE``: the untried actions take the best
+    value among the tried ones, so that the learner's own softmax tries them next (the
+    optimism a zero start gives under negative rewards, restored where advice made the tried
+    values positive).
+    """
+    Q, C = tables.Q, tables.C
+    mode = advice.handover
+    m = Q.shape[1]
+    if mode == HANDOVER_EXPLORE:
+        best = -np.inf
+        for i in range(m):
+            if C[s, i] > 0 and Q[s, i] > best:
+                best = Q[s, i]
+        for i in range(m):
+            if C[s, i] == 0:
+                Q[s, i] = best
+        return
+    row = advice_row(s, s_w, advice.H - 1, tables, advice, ident, state, scratch, -1.0)
+    vals = advice.action_values[row] if row >= 0 else scratch.adv
+    for i in range(m):
+        if mode == HANDOVER_SEED or C[s, i] == 0:
+            Q[s, i] = vals[i]

@@ -1,0 +1,207 @@
+"""The learner kernel's arguments, grouped by meaning (STYLE 16): numba named tuples.
+
+A jitted function takes a few of these bundles instead of dozens of positional arrays; adding
+an option adds a field here (and where the Python API fills it), not a parameter in five
+signatures. Named tuples are used because numba compiles them with ``cache=True`` (jitclass
+and structref do not cache); they are immutable, but the arrays they hold are updated in place
+where a field says so.
+
+Which module fills which bundle:
+
+- :class:`World`, :class:`Sensor`, :class:`Tables`, :class:`LearnParams`, :class:`Outputs`:
+  :mod:`fconcepts.learning` (the learner and the world it acts in);
+- :class:`Advice`: :mod:`fconcepts.transfer` (a ``TransferPolicy``'s run);
+- :class:`IdentInputs`, :class:`IdentState`: :mod:`fconcepts.identification`;
+- :class:`Reuse`: :mod:`fconcepts.transfer` (``PolicyReuse``).
+
+The ``no_*`` functions below (plain Python) build the bundle of an option that is off, with
+empty arrays of the dtypes and dimensions the kernel is compiled for.
+
+What a bundle costs. Numba counts the references of every array a function receives or takes
+out of a tuple: an incref and a decref each (atomic operations), so that a per-step call with a
+bundle of ten arrays would cost more than the work it does. Two rules keep bundles free:
+
+- the per-step functions that take bundles (:mod:`fconcepts._kernels.world`,
+  :mod:`~fconcepts._kernels.advice`, :mod:`~fconcepts._kernels.identification`) are compiled
+  with numba's ``_nrt=False``: they borrow their arguments without counting. That is safe
+  because they neither allocate (numba refuses to compile an allocation there) nor return an
+  array (the one thing such a function must never do: its caller would release a reference
+  it never got);
+- :func:`fconcepts._kernels.learning.run_episodes` takes the arrays its loop reads out of
+  their bundles once, before the loop.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fconcepts._kernels.advice import HANDOVER_OFF, LEVEL_PAPER, QUERY_OWN
+from fconcepts._kernels.identification import IDENT_NONE
+
+
+class World(NamedTuple):
+    """A world the kernels step through :mod:`fconcepts._kernels.world`.
+
+    ``kind`` selects how: ``WORLD_TABLES`` samples the flat outcome lists below (SPEC 1). A
+    world stepped by its own kernel (Mountain Car) adds its kind and its float parameters as
+    new fields; see :mod:`fconcepts._kernels.world`.
+    """
+
+    kind: int  # WORLD_TABLES
+    n_actions: int
+    offsets: np.ndarray  # (S_w * m + 1,) int64: outcomes of (s, a) are offsets[s*m+a]:...+1
+    prob: np.ndarray  # (K,) float64, probability of each outcome
+    next_state: np.ndarray  # (K,) int64
+    reward: np.ndarray  # (K,) float64
+    terminal: np.ndarray  # (K,) bool
+    start_cdf: np.ndarray  # (S_w,) float64, the cumulative start distribution
+
+
+class Sensor(NamedTuple):
+    """An agent's perception: world state -> the agent's own id (SPEC 1), by ``kind``."""
+
+    kind: int  # SENSOR_TABLE
+    table: np.ndarray  # (S_w,) int64: the id of each world state
+
+
+class Tables(NamedTuple):
+    """The learner's tables, shape (n_ids, m) each, updated in place (SPEC 2)."""
+
+    Q: np.ndarray
+    U: np.ndarray
+    C: np.ndarray  # int64 visit counts
+    mean: np.ndarray  # Welford mean of the TD targets of each pair
+    m2: np.ndarray  # Welford sum of squared deviations
+
+
+class LearnParams(NamedTuple):
+    """The learner's parameters (SPEC 2) and what one kernel call runs."""
+
+    alpha: float
+    gamma: float
+    K: float  # U = var / (K C + 1) (eq. 5)
+    U0: float  # U of a pair with fewer than two targets
+    tau_scale: float  # tau = tau_scale * exp(-tau_decay * n) + tau_min
+    tau_decay: float
+    tau_min: float
+    tau_by_steps: bool  # n counts steps (else finished episodes)
+    max_steps: int  # step cap of an episode
+    n_episodes: int  # episodes of this call
+    counter0: int  # n at the start of this call (episodes or steps already done)
+
+
+class Advice(NamedTuple):
+    """A source hierarchy and the schedule by which it advises the target (SPEC 7).
+
+    ``H = 0`` turns transfer off. Concept rows: ``level_offsets[l-1]:level_offsets[l]`` are
+    level l's.
+    """
+
+    H: int  # number of levels
+    center_q: np.ndarray  # (n_concepts, m) eq. 11 centres
+    center_w: np.ndarray  # (n_concepts, m) 1 / (center_u + 1): the kernel's form of eq. 15
+    action_values: np.ndarray  # (n_concepts, m) what a concept advises
+    level_offsets: np.ndarray  # (H + 1,) int64
+    top: int  # the top concept's row (advises a state with L = 0)
+    tau: float  # temperature of advised choices; <= 0: the learner's own
+    level_mode: int  # LEVEL_PAPER (level H - M) or LEVEL_FLAT (level 1)
+    query_mode: int  # QUERY_OWN (the target's point) or QUERY_GIVEN (diagnostic)
+    query_q: np.ndarray  # (S_w, m) with QUERY_GIVEN: the point of each *world* state
+    query_u: np.ndarray  # (S_w, m)
+    advise_visits: int  # advise a state while M < this (the paper: H; 0 without transfer)
+    fade: bool  # take the advice only with probability 1 - M / advise_visits
+    handover: int  # HANDOVER_* code: what happens to Q(s) when the advice of s ends
+
+
+class IdentInputs(NamedTuple):
+    """Mapping-free identification (issue 7; :mod:`fconcepts._kernels.identification`): its
+    mode, every option, and what the source published, indexed by concept rows or the
+    source's own ids ``x``, never by a world state."""
+
+    mode: int  # IDENT_NONE, IDENT_SIGNATURE or IDENT_LOCALISE
+    eps: float  # localisation: prediction floor (the prior mixed into every prediction)
+    c0: float  # localisation: pseudo-count of the emission estimate
+    kappa: float  # localisation: tempering exponent of the emission
+    noise_var: float  # reward-signature: noise variance added to a concept's spread
+    sample: bool  # localisation: act on one source state drawn from the posterior
+    gate: float  # localisation: advise only with this posterior mass on one greedy action
+    sig_level: int  # reward-signature: the level whose concepts are matched
+    sig_mean: np.ndarray  # (n_concepts, m) mean reward per action of each concept
+    sig_var: np.ndarray  # (n_concepts, m) its spread
+    sig_logprior: np.ndarray  # (n_concepts,)
+    mod_off: np.ndarray  # (X * m + 1,) int64: the source's empirical model, CSR per (x, a)
+    mod_p: np.ndarray  # outcome frequency
+    mod_next: np.ndarray  # int64 next source id, -1 when the episode ended
+    mod_r: np.ndarray  # reward
+    src_q: np.ndarray  # (X, m) the source's Q over its own ids
+    prior: np.ndarray  # (X,) prior over the source's ids
+
+
+class IdentState(NamedTuple):
+    """The target's identification state of one run, updated in place; created for each run
+    by the transfer policy (never shared by runs)."""
+
+    rsum: np.ndarray  # (n_ids, m) reward-signature: sum of rewards per (s, a)
+    rsq: np.ndarray  # (n_ids, m) and of squared rewards
+    belief: np.ndarray  # (n_ids, X) localisation: soft counts of the emission estimate
+    belief_tot: np.ndarray  # (n_ids,) filtered visits per id
+
+
+class Reuse(NamedTuple):
+    """pi-reuse of a past policy over *world* states (Fernandez and Veloso 2006)."""
+
+    policy: np.ndarray  # (S_w,) int64 action per world state; empty: off
+    psi0: float  # reuse probability at the start of every episode
+    upsilon: float  # its decay per step
+
+
+class Outputs(NamedTuple):
+    """What the kernel records, written in place; ``optimal`` is the measuring stick of
+    ``advised_optimal`` (read only to score the advice; the agent never acts on it)."""
+
+    optimal: np.ndarray  # (S_w, m) bool, optimal actions; no rows: no scoring
+    returns: np.ndarray  # (n_episodes,) float64
+    lengths: np.ndarray  # (n_episodes,) int64
+    cut: np.ndarray  # (n_episodes,) bool: hit max_steps
+    advised: np.ndarray  # (n_episodes,) int64 advised steps
+    advised_optimal: np.ndarray  # (n_episodes,) int64 advised steps whose best is optimal
+    level_advised: np.ndarray  # (H + 1,) int64 advised steps per level (accumulated)
+    level_optimal: np.ndarray  # (H + 1,) int64 and how many advised an optimal best action
+    outcome_counts: np.ndarray  # (K,) int64 outcomes drawn (tables worlds); empty: off
+
+
+class Scratch(NamedTuple):
+    """Scratch space of one kernel call (allocated inside it; nothing survives the call)."""
+
+    point_q: np.ndarray  # (m,) the target's functional point q of a state
+    point_w: np.ndarray  # (m,) and 1 / (u + 1)
+    buf: np.ndarray  # (m,) softmax weights, gate masses
+    adv: np.ndarray  # (m,) the values localisation advises
+    filt: np.ndarray  # (X,) localisation: the filter of the current state
+    pred: np.ndarray  # (X,) and its prediction of the next
+
+
+def no_advice(n_actions: int) -> Advice:
+    """The advice bundle of a learner without transfer (``H = 0``)."""
+    empty = np.zeros((0, n_actions))
+    return Advice(0, empty, empty, empty, np.zeros(1, np.int64), 0, 0.0, LEVEL_PAPER,
+                  QUERY_OWN, empty, empty, 0, False, HANDOVER_OFF)
+
+
+def no_identification(n_actions: int) -> IdentInputs:
+    """The identification bundle of the paper's lookup (``IDENT_NONE``)."""
+    e1, e2 = np.zeros(0), np.zeros((0, n_actions))
+    return IdentInputs(IDENT_NONE, 0.0, 1.0, 1.0, 1.0, False, 0.0, 1, e2, e2, e1,
+                       np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
+
+
+def no_identification_state() -> IdentState:
+    """The identification state of a run that keeps none."""
+    return IdentState(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0))
+
+
+def no_reuse() -> Reuse:
+    """No policy reuse."""
+    return Reuse(np.zeros(0, np.int64), 0.0, 1.0)
