@@ -105,6 +105,39 @@ def test_filter_update_matches_the_hand_computed_posterior():
     np.testing.assert_array_equal(tot, [1.0, 1.0])
 
 
+def random_model(rng, X=7, m=3, rewards=(-1.0, 0.0, 2.0)):
+    """A random source model: 1-3 outcomes per pair over ``rewards``, some of them final."""
+    rows = [(x, a) for x in range(X) for a in range(m) for _ in range(rng.integers(1, 4))]
+    x, a = np.array(rows).T
+    x2 = np.where(rng.random(x.size) < 0.1, -1, rng.integers(0, X, x.size))
+    r = rng.choice(rewards, x.size)
+    return SourceModel.from_log(x, a, x2, r, rng.integers(1, 5, x.size), X, m)
+
+
+@pytest.mark.parametrize("rewards", [(-1.0, 0.0, 2.0), (-1.0, -1.0 + 1e-12, 2.0)])
+def test_filter_by_reward_class_equals_the_generic_loop_bit_for_bit(rewards):
+    """The filter's fast path (the model split by reward) adds the same terms in the same
+    order as the loop over every outcome; with two rewards within the tolerance of each other
+    the filter takes the generic loop, and the two bundles agree too."""
+    rng = np.random.default_rng(3)
+    model = random_model(rng, rewards=rewards)
+    loc = localisation(model, rng.normal(size=(model.n_states, model.n_actions)))
+    fast = loc.kernel_bundle(model.n_actions)
+    assert fast.rew.size == len(set(rewards)) and fast.cls_off[-1] == np.sum(model.next >= 0)
+    generic = fast._replace(rew=np.zeros(0))
+    n_ids, X = 4, model.n_states
+    states = [loc.start_state(n_ids, model.n_actions) for _ in range(2)]
+    filts, preds = [np.empty(X), np.empty(X)], [np.empty(X), np.empty(X)]
+    for ident, state, filt in zip((fast, generic), states, filts, strict=True):
+        filter_start(0, ident, state, filt)
+    for _ in range(300):
+        a, r, s2 = rng.integers(0, 3), rng.choice((*rewards, 5.0)), rng.integers(0, n_ids)
+        for ident, state, filt, pred in zip((fast, generic), states, filts, preds, strict=True):
+            filter_step(filt, a, r, s2, model.n_actions, ident, state, pred)
+        np.testing.assert_array_equal(filts[0], filts[1])
+    np.testing.assert_array_equal(states[0].belief, states[1].belief)
+
+
 def test_filter_falls_back_to_the_prior_when_no_source_state_explains_the_reward():
     model = two_state_model()
     prior = np.array([0.5, 0.5])

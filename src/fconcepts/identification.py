@@ -98,6 +98,31 @@ class SourceModel:
         return mu.reshape(self.n_states, -1), var.reshape(self.n_states, -1)
 
 
+MAX_REWARD_CLASSES = 64  # beyond this many distinct rewards the filter keeps its generic loop
+
+
+def _by_reward(model: SourceModel) -> tuple[np.ndarray, ...]:
+    """The model's non-final outcomes split by reward value for the filter's fast path
+    (:func:`fconcepts._kernels.identification.filter_step`): the distinct rewards, and per
+    ``(reward c, action a, state x)`` row ``(c * m + a) * X + x`` the outcomes of ``(x, a)``
+    with that reward, in the model's order. No reward classes (generic loop only) when the
+    model has more than ``MAX_REWARD_CLASSES`` distinct rewards."""
+    X, m = model.n_states, model.n_actions
+    keep = model.next >= 0
+    rew = np.unique(model.r[keep])
+    if rew.size > MAX_REWARD_CLASSES:
+        return np.zeros(0), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    row = np.repeat(np.arange(X * m), np.diff(model.off))  # x * m + a of every outcome
+    x, a = row // m, row % m
+    c = np.searchsorted(rew, model.r)
+    key = ((c * m + a) * X + x)[keep]
+    order = np.flatnonzero(keep)[np.argsort(key, kind="stable")]
+    off = np.zeros(rew.size * m * X + 1, np.int64)
+    off[1:] = np.cumsum(np.bincount(key, minlength=rew.size * m * X))
+    return (rew.astype(np.float64), off, np.ascontiguousarray(model.next[order], np.int64),
+            np.ascontiguousarray(model.p[order], np.float64))
+
+
 def concept_states(hierarchy) -> list[np.ndarray]:
     """The source states covered by every concept row of ``hierarchy.to_arrays()``."""
     return [c.states for lev in hierarchy.levels for c in lev.concepts]
@@ -176,9 +201,11 @@ class Identification:
             require(mod.n_actions == n_actions, "the source model has another number of actions")
             loc = (f(mod.off, dtype=np.int64), f(mod.p, dtype=np.float64),
                    f(mod.next, dtype=np.int64), f(mod.r, dtype=np.float64),
-                   f(self.src_q, dtype=np.float64), f(self.prior, dtype=np.float64))
+                   *_by_reward(mod), f(self.src_q, dtype=np.float64),
+                   f(self.prior, dtype=np.float64))
         else:
-            loc = (np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
+            i0, i1 = np.zeros(0, np.int64), np.zeros(1, np.int64)
+            loc = (i1, e1, i0, e1, e1, i1, i0, e1, e2, e1)
         return kb.IdentInputs(int(self.mode), float(self.eps), float(self.c0),
                               float(self.kappa), float(self.noise_var), bool(self.sample),
                               float(self.gate), int(self.sig_level), *sig, *loc)

@@ -135,6 +135,13 @@ class IdentInputs(NamedTuple):
     mod_p: np.ndarray  # outcome frequency
     mod_next: np.ndarray  # int64 next source id, -1 when the episode ended
     mod_r: np.ndarray  # reward
+    # the same model split by reward (the filter's fast path; see filter_step): for each
+    # distinct reward rew[c] of a non-final outcome, the non-final outcomes of (x, a) with
+    # that reward are cls_off[(c * m + a) * X + x]:...+1 of cls_next, cls_p (their order kept)
+    rew: np.ndarray  # (n_rewards,) float64
+    cls_off: np.ndarray  # (n_rewards * m * X + 1,) int64
+    cls_next: np.ndarray  # int64
+    cls_p: np.ndarray  # float64
     src_q: np.ndarray  # (X, m) the source's Q over its own ids
     prior: np.ndarray  # (X,) prior over the source's ids
 
@@ -193,8 +200,9 @@ def no_advice(n_actions: int) -> Advice:
 def no_identification(n_actions: int) -> IdentInputs:
     """The identification bundle of the paper's lookup (``IDENT_NONE``)."""
     e1, e2 = np.zeros(0), np.zeros((0, n_actions))
+    i0, i1 = np.zeros(0, np.int64), np.zeros(1, np.int64)
     return IdentInputs(IDENT_NONE, 0.0, 1.0, 1.0, 1.0, False, 0.0, 1, e2, e2, e1,
-                       np.zeros(1, np.int64), e1, np.zeros(0, np.int64), e1, e2, e1)
+                       i1, e1, i0, e1, e1, i1, i0, e1, e2, e1)
 
 
 def no_identification_state() -> IdentState:

@@ -82,6 +82,25 @@ def _predict(filt, a, r, m, ident, pred):
 
 
 @nb.njit(cache=True, _nrt=False)
+def _predict_class(filt, a, c, m, ident, pred):
+    """:func:`_predict` for a reward that matches reward class ``c`` and no other: the same
+    sums, in the same order, over the outcomes of that class only (``ident.cls_*``)."""
+    off, nxt, p = ident.cls_off, ident.cls_next, ident.cls_p
+    n_x = filt.shape[0]
+    base = (c * m + a) * n_x
+    total = 0.0
+    for x in range(n_x):
+        bx = filt[x]
+        if bx <= 0.0:
+            continue
+        for o in range(off[base + x], off[base + x + 1]):
+            w = bx * p[o]
+            pred[nxt[o]] += w
+            total += w
+    return total
+
+
+@nb.njit(cache=True, _nrt=False)
 def filter_step(filt, a, r, s2, m, ident, state, pred):
     """One step of the localisation filter, in place: the target took ``a`` (of ``m``
     actions) from the state whose filter is ``filt``, saw reward ``r`` and its (non-final)
@@ -91,12 +110,26 @@ def filter_step(filt, a, r, s2, m, ident, state, pred):
     ``ident.mod_*``), normalised and mixed with the prior, ``(1 - eps) pred + eps prior``
     (sound under noise and model error; the prior alone if no source state predicts ``r``);
     then the emission of ``s2`` (:func:`_emit_and_record`). ``pred`` is scratch space.
+
+    When ``r`` matches exactly one of the model's rewards (the rule: rewards are discrete),
+    only the outcomes with that reward are read, from the model split by reward
+    (``ident.rew``, ``ident.cls_*``); the sums are the same, term by term and in the same
+    order, as over every outcome (:func:`_predict`), which is what runs otherwise.
     """
-    prior, eps = ident.prior, ident.eps
+    prior, eps, rew = ident.prior, ident.eps, ident.rew
     n_x = filt.shape[0]
     for x in range(n_x):
         pred[x] = 0.0
-    total = _predict(filt, a, r, m, ident, pred)
+    c, n_match = -1, 0
+    for k in range(rew.shape[0]):
+        if abs(rew[k] - r) <= REWARD_TOL:
+            c, n_match = k, n_match + 1
+    if rew.shape[0] == 0 or n_match > 1:
+        total = _predict(filt, a, r, m, ident, pred)
+    elif n_match == 1:
+        total = _predict_class(filt, a, c, m, ident, pred)
+    else:
+        total = 0.0  # no non-final outcome of the model has this reward
     if total > 0.0:
         for x in range(n_x):
             pred[x] = (1.0 - eps) * pred[x] / total + eps * prior[x]
