@@ -61,8 +61,9 @@ def _nearest(q, u, x, cq, cu, n_clusters):
 
 
 @nb.njit(cache=True)
-def _rebuild(q, u, w, k, s, i, centre, head, nxt, st, bids, bcnt, below, above):
-    """Reset the incremental eq. 12 state of action ``i`` of big cluster ``k`` (slot ``s``).
+def _rebuild(q, u, w, k, s, i, centre, cl, inc):
+    """Reset the incremental eq. 12 state of action ``i`` of big cluster ``k`` (slot ``s``);
+    ``cl`` and ``inc`` are :func:`bsas`'s cluster and incremental-state tuples.
 
     With the centre ``c`` fixed here as shift ``s0``, members are split by their ``q_x,i`` into a
     low part (``q <= lo``), a high part (``q >= hi``) and a band in between, ``lo <= c <= hi``,
@@ -73,6 +74,8 @@ def _rebuild(q, u, w, k, s, i, centre, head, nxt, st, bids, bcnt, below, above):
     summed member by member. The state is rebuilt when the centre leaves ``[lo, hi]`` or the band
     is full; between rebuilds an assignment costs O(band) instead of O(members).
     """
+    head, nxt = cl[6], cl[8]
+    st, bids, bcnt, below, above = inc[1], inc[2], inc[3], inc[4], inc[5]
     quarter = bids.shape[2] // 4
     n_below = 0
     n_above = 0
@@ -183,14 +186,14 @@ def _add(q, u, w, x, k, delta, centre_unc, big, cl, inc, acc):
         n_slots[0] += 1
         slot[k] = s
         for i in range(m):
-            _rebuild(q, u, w, k, s, i, cq[k, i], head, nxt, st, bids, bcnt, below, above)
+            _rebuild(q, u, w, k, s, i, cq[k, i], cl, inc)
     elif s >= 0:
         for i in range(m):
             fits = _band_insert(q, u, w, x, s, i, st, bids, bcnt)
             c = cq[k, i]
             tol = 1e-15 * abs(c)
             if not fits or c < st[s, i, _LO] - tol or c > st[s, i, _HI] + tol:
-                _rebuild(q, u, w, k, s, i, c, head, nxt, st, bids, bcnt, below, above)
+                _rebuild(q, u, w, k, s, i, c, cl, inc)
     if s >= 0:
         for i in range(m):
             acc[i] = _band_spread(q, u, w, s, i, cq[k, i], st, bids, bcnt)
