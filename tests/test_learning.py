@@ -9,8 +9,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fconcepts import reference
+from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.errors import InputError
-from fconcepts.learning import LearnerConfig, QLearner, learn, rng_state
+from fconcepts.learning import (
+    LearnerConfig,
+    QLearner,
+    learn,
+    rng_state,
+    sensor_bundle,
+    world_bundle,
+)
 from fconcepts.transfer import TransferPolicy
 from fconcepts.worlds import FiniteWorld
 
@@ -106,6 +114,22 @@ def test_kernel_matches_reference_bit_for_bit(seed, wseed, unit):
     np.testing.assert_array_equal(res.Q, Q)
     np.testing.assert_array_equal(res.U, U)
     np.testing.assert_array_equal(res.C, C)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), wseed=st.integers(0, 1000))
+def test_greedy_rollouts_match_reference_bit_for_bit(seed, wseed):
+    world = random_world(wseed)
+    rng = np.random.default_rng(wseed)
+    percept = rng.integers(0, 4, world.n_states)  # an aliasing sensor: 4 ids
+    Q = rng.normal(size=(4, world.n_actions)).round(1)  # rounded: ties happen
+    n, cap = 12, 25
+    out = np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.bool_)
+    greedy_rollouts(world_bundle(world), sensor_bundle(percept), Q, n, cap, rng_state(seed),
+                    *out)
+    ref = reference.greedy_rollouts(world, percept, Q, n, cap, rng_state(seed))
+    for got, want in zip(out, ref, strict=True):
+        np.testing.assert_array_equal(got, want)
 
 
 def random_hierarchy(rng, m, sizes):

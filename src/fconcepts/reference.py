@@ -1,8 +1,11 @@
 """Slow, plainly written pure-Python versions of the kernels: the reference they are tested
 against (bit for bit, same random stream) and the baseline of ``fconcepts bench``.
 
-Nothing here is fast; it is meant to be obviously right. Same algorithm as
-:func:`fconcepts._kernels.learning.run_episodes`, in the same order of operations.
+Nothing here is fast; it is meant to be obviously right. Same algorithms as
+:func:`fconcepts._kernels.learning.run_episodes` and
+:func:`fconcepts._kernels.evaluation.greedy_rollouts`, in the same order of operations, and the
+same world interface as :mod:`fconcepts._kernels.world`: :func:`reset` and :func:`step` of a
+finite world's outcome tables, an agent's id read from its percept table.
 """
 
 from __future__ import annotations
@@ -72,6 +75,54 @@ def nearest(q: list[float], u: list[float], rows: range, cq: np.ndarray, cu: np.
     return best
 
 
+def reset(world, rng: Xoshiro256) -> int:
+    """A start state from the world's start distribution (one uniform draw)."""
+    r0, s_w, acc = rng.uniform(), world.n_states - 1, 0.0
+    for k, p in enumerate(world.start):
+        acc += float(p)
+        if r0 < acc:
+            return k
+    return s_w
+
+
+def step(world, s_w: int, a: int, rng: Xoshiro256) -> tuple[int, float, bool, int]:
+    """Take ``a`` in ``s_w``: ``(next state, reward, done, outcome index)``; one uniform draw
+    when ``(s_w, a)`` has several outcomes, none otherwise."""
+    j = s_w * world.n_actions + a
+    lo, hi = int(world.offsets[j]), int(world.offsets[j + 1])
+    k = lo
+    if hi - lo > 1:
+        r, acc, k = rng.uniform(), 0.0, hi - 1
+        for kk in range(lo, hi - 1):
+            acc += float(world.prob[kk])
+            if r < acc:
+                k = kk
+                break
+    return int(world.next_state[k]), float(world.reward[k]), bool(world.terminal[k]), k
+
+
+def greedy_rollouts(world, percept, Q, n_episodes, max_steps, rng_state):
+    """Pure-Python greedy roll-outs of ``Q`` (ties: lowest action): (returns, lengths,
+    success) per episode."""
+    rng = Xoshiro256(rng_state)
+    returns, lengths, success = [], [], []
+    for _ in range(n_episodes):
+        s_w, ret, steps, done = reset(world, rng), 0.0, 0, False
+        while steps < max_steps:
+            row = [float(v) for v in Q[int(percept[s_w])]]
+            a = row.index(max(row))
+            s_w, r, end, _ = step(world, s_w, a, rng)
+            ret += r
+            steps += 1
+            if end:
+                done = True
+                break
+        returns.append(ret)
+        lengths.append(steps)
+        success.append(done)
+    return np.array(returns), np.array(lengths), np.array(success)
+
+
 def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
                  transfer=None, counter0=0):
     """Pure-Python Q-learning with uncertainty (SPEC 2) and the paper's transfer (SPEC 7).
@@ -81,18 +132,11 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
     (levels by the paper, own point, learner's tau). Returns (returns, lengths, cut, advised).
     """
     rng = Xoshiro256(rng_state)
-    m = world.n_actions
-    start = [float(p) for p in world.start]
     H = 0 if transfer is None else len(transfer.level_offsets) - 1
     counter = counter0
     returns, lengths, cuts, advised_all = [], [], [], []
     for _ in range(n_episodes):
-        r0, s_w, acc = rng.uniform(), len(start) - 1, 0.0
-        for k, p in enumerate(start):
-            acc += p
-            if r0 < acc:
-                s_w = k
-                break
+        s_w = reset(world, rng)
         s = int(percept[s_w])
         ret, steps, advised, cut = 0.0, 0, 0, True
         while steps < cfg.max_steps:
@@ -110,19 +154,9 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
                 advised += 1
             else:
                 a = softmax_sample([float(x) for x in Q[s]], tau, rng)
-            j = s_w * m + a
-            lo, hi = int(world.offsets[j]), int(world.offsets[j + 1])
-            k = lo
-            if hi - lo > 1:
-                r, acc, k = rng.uniform(), 0.0, hi - 1
-                for kk in range(lo, hi - 1):
-                    acc += float(world.prob[kk])
-                    if r < acc:
-                        k = kk
-                        break
-            s2_w, r = int(world.next_state[k]), float(world.reward[k])
+            s2_w, r, done, _ = step(world, s_w, a, rng)
             s2 = int(percept[s2_w])
-            y = r if world.terminal[k] else r + cfg.gamma * float(max(Q[s2]))
+            y = r if done else r + cfg.gamma * float(max(Q[s2]))
             Q[s, a] = (1.0 - cfg.alpha) * Q[s, a] + cfg.alpha * y
             n = int(C[s, a]) + 1
             C[s, a] = n
@@ -134,7 +168,7 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
             steps += 1
             if cfg.tau_unit == "step":
                 counter += 1
-            if world.terminal[k]:
+            if done:
                 cut = False
                 break
             s_w, s = s2_w, s2
