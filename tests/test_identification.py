@@ -268,6 +268,20 @@ def test_mapping_free_conditions_only_read_the_sources_own_knowledge(grid):
     assert all(not CONDITIONS[n].uses_mapping for n in NEW)
 
 
+def test_gate_advises_only_a_confident_filter(grid):
+    """gate = 0 advises every visit M < H; a gate lets the learner's own softmax choose while
+    the filter is not that confident of one greedy action; gate = 1 almost never advises."""
+    cfg, ctx, run_seeds = grid
+    advised = []
+    for gate in (0.0, 0.9, 1.0):
+        loc = localisation(ctx.source_model, ctx.source_Q, gate=gate)
+        policy = ctx.policy(identification=loc)
+        agent = QLearner(ctx.world, ctx.target_percept, cfg.learner, q_init=policy.initial_q())
+        advised.append(agent.learn(cfg.episodes, seed=run_seeds[0], transfer=policy)
+                       .advised.sum())
+    assert advised[0] > advised[1] > advised[2]
+
+
 def test_localisation_needs_the_model_and_checks_parameters(grid):
     _, ctx, _ = grid
     with pytest.raises(Exception, match="eps"):

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from fconcepts import reference
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.errors import InputError
+from fconcepts.identification import SourceModel, localisation
 from fconcepts.learning import (
     LearnerConfig,
     QLearner,
@@ -19,7 +20,7 @@ from fconcepts.learning import (
     sensor_bundle,
     world_bundle,
 )
-from fconcepts.transfer import TransferPolicy
+from fconcepts.transfer import TransferPolicy, TransferRun
 from fconcepts.worlds import FiniteWorld
 
 GAMMA = 0.9
@@ -252,6 +253,48 @@ def test_transfer_policy_rejects_bad_options(kwargs, match):
     arrays = Arrays(av, np.zeros((3, 3)), av, np.array([0, 1, 2, 3]), 2)
     with pytest.raises(InputError, match=match):
         TransferPolicy(arrays, **kwargs)
+
+
+def localising_policy(world, **kw):
+    """A localisation policy over a random three-level hierarchy, from a source that learnt
+    ``world`` with its world states as ids."""
+    source = learn(world, 60, seed=0, record_outcomes=True)
+    model = SourceModel.from_outcome_counts(world, np.arange(world.n_states),
+                                            source.outcome_counts)
+    arrays = random_hierarchy(np.random.default_rng(1), world.n_actions, [4, 2, 1])
+    return TransferPolicy(arrays, identification=localisation(model, source.Q), **kw)
+
+
+def test_a_transfer_run_continues_over_learn_calls():
+    """The identification state belongs to the run the policy starts: passing the run back
+    continues it (one long run, bit for bit); passing the policy again starts a new one."""
+    world = random_world(3)
+    policy = localising_policy(world)
+    one = QLearner(world, config=LearnerConfig(max_steps=30))
+    whole = one.learn(20, seed=7, transfer=policy)
+    two = QLearner(world, config=LearnerConfig(max_steps=30))
+    first = two.learn(8, seed=7, transfer=policy)
+    rest = two.learn(12, transfer=first.transfer_run)
+    assert isinstance(first.transfer_run, TransferRun) and rest.transfer_run is first.transfer_run
+    np.testing.assert_array_equal(np.concatenate([first.returns, rest.returns]), whole.returns)
+    np.testing.assert_array_equal(np.concatenate([first.advised, rest.advised]), whole.advised)
+    np.testing.assert_array_equal(two.Q, one.Q)
+    for got, want in zip(rest.transfer_run.state, whole.transfer_run.state, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert rest.transfer_run.state.belief_tot.sum() > 0  # the filter did run
+    fresh = two.learn(1, transfer=policy).transfer_run
+    assert fresh is not first.transfer_run
+    assert fresh.state.belief_tot.sum() < rest.transfer_run.state.belief_tot.sum()
+
+
+def test_transfer_must_be_a_policy_or_its_run():
+    world = random_world(3)
+    with pytest.raises(InputError, match="transfer must be a fconcepts.transfer.TransferPolicy"):
+        QLearner(world).learn(1, transfer=object())
+    run = QLearner(world).learn(1, seed=0, transfer=localising_policy(world)).transfer_run
+    other = chain_world(S=4)
+    with pytest.raises(InputError, match="this transfer run belongs to"):
+        QLearner(other).learn(1, seed=0, transfer=run)
 
 
 def test_transfer_off_equals_plain_learner():
