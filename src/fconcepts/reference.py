@@ -75,14 +75,15 @@ def nearest(q: list[float], u: list[float], rows: range, cq: np.ndarray, cu: np.
     return best
 
 
-def reset(world, rng: Xoshiro256) -> int:
-    """A start state from the world's start distribution (one uniform draw)."""
-    r0, s_w, acc = rng.uniform(), world.n_states - 1, 0.0
-    for k, p in enumerate(world.start):
-        acc += float(p)
+def reset(start: list[float], rng: Xoshiro256) -> int:
+    """A start state drawn from the start distribution ``start`` (the world's, as a list of
+    floats): one uniform draw."""
+    r0, acc = rng.uniform(), 0.0
+    for k, p in enumerate(start):
+        acc += p
         if r0 < acc:
             return k
-    return s_w
+    return len(start) - 1
 
 
 def step(world, s_w: int, a: int, rng: Xoshiro256) -> tuple[int, float, bool, int]:
@@ -105,9 +106,10 @@ def greedy_rollouts(world, percept, Q, n_episodes, max_steps, rng_state):
     """Pure-Python greedy roll-outs of ``Q`` (ties: lowest action): (returns, lengths,
     success) per episode."""
     rng = Xoshiro256(rng_state)
+    start = [float(p) for p in world.start]
     returns, lengths, success = [], [], []
     for _ in range(n_episodes):
-        s_w, ret, steps, done = reset(world, rng), 0.0, 0, False
+        s_w, ret, steps, done = reset(start, rng), 0.0, 0, False
         while steps < max_steps:
             row = [float(v) for v in Q[int(percept[s_w])]]
             a = row.index(max(row))
@@ -132,11 +134,12 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
     (levels by the paper, own point, learner's tau). Returns (returns, lengths, cut, advised).
     """
     rng = Xoshiro256(rng_state)
+    start = [float(p) for p in world.start]
     H = 0 if transfer is None else len(transfer.level_offsets) - 1
     counter = counter0
     returns, lengths, cuts, advised_all = [], [], [], []
     for _ in range(n_episodes):
-        s_w = reset(world, rng)
+        s_w = reset(start, rng)
         s = int(percept[s_w])
         ret, steps, advised, cut = 0.0, 0, 0, True
         while steps < cfg.max_steps:
