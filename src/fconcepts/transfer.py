@@ -159,10 +159,11 @@ class TransferPolicy:
             require(qq.shape == (world.n_states, m) and qu.shape == qq.shape,
                     f"query_points must both have shape ({world.n_states}, {m})")
             mode = QUERY_GIVEN
+        center_w = 1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0)
         return kb.Advice(
             self.n_levels,
-            np.ascontiguousarray(a.center_q, dtype=np.float64),
-            1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0),
+            np.ascontiguousarray(np.asarray(a.center_q, dtype=np.float64).T),
+            np.ascontiguousarray(center_w.T),
             np.ascontiguousarray(a.action_values, dtype=np.float64),
             np.ascontiguousarray(a.level_offsets, dtype=np.int64),
             int(a.top), float(self.tau or 0.0), _LEVEL_MODES[self.levels], mode, qq, qu,
@@ -190,7 +191,7 @@ class TransferRun:
 
     def start_run(self, world: FiniteWorld, n_ids: int) -> TransferRun:
         """This run itself, continued (checked to be of the same world and target ids)."""
-        m = self.advice.center_q.shape[1]
+        m = self.advice.action_values.shape[1]
         require(world.n_states == self.n_world_states and int(n_ids) == self.n_ids
                 and world.n_actions == m,
                 f"this transfer run belongs to a target with {self.n_ids} ids in a world of "

@@ -35,32 +35,41 @@ HANDOVER_UNTRIED = 3  # untried actions of s set to their advised values
 
 
 @nb.njit(cache=True, _nrt=False)
-def nearest_concept(q_row, w_row, lo, hi, center_q, center_w):
+def nearest_concept(q_row, w_row, lo, hi, center_q_t, center_w_t, dist):
     """Nearest concept among rows ``lo:hi`` to the point ``q_row`` (eq. 14, 15).
 
     Eq. 15 as ``|q_i - Q_i| * (w_i * W_i)`` with the reciprocals ``w = 1 / (u + 1)`` of the
     point and ``W = 1 / (U + 1)`` of the concepts computed beforehand: products, not
-    divisions, in the hot loop (equal to the quotient up to rounding). Ties go to the lowest
-    row.
+    divisions, in the hot loop (equal to the quotient up to rounding). The concepts' arrays
+    are transposed, one row per action, and the squared distances of all candidates are
+    summed action by action into ``dist`` (scratch, one entry per concept row): each
+    concept's sum takes its terms in action order, as a loop per concept would, and the loop
+    over contiguous concepts vectorises. Ties go to the lowest row.
     """
-    m = q_row.shape[0]
-    best = lo
+    n = hi - lo
+    acc = dist[lo:hi]
+    for j in range(n):
+        acc[j] = 0.0
+    for i in range(q_row.shape[0]):
+        qi, wi = q_row[i], w_row[i]
+        cq, cw = center_q_t[i, lo:hi], center_w_t[i, lo:hi]
+        for j in range(n):
+            d = abs(qi - cq[j]) * (wi * cw[j])
+            acc[j] += d * d
+    best = 0
     best_d = np.inf
-    for c in range(lo, hi):
-        acc = 0.0
-        for i in range(m):
-            d = abs(q_row[i] - center_q[c, i]) * (w_row[i] * center_w[c, i])
-            acc += d * d
-        if acc < best_d:
-            best_d = acc
-            best = c
-    return best
+    for j in range(n):
+        if acc[j] < best_d:
+            best_d = acc[j]
+            best = j
+    return lo + best
 
 
 @nb.njit(cache=True, _nrt=False)
-def advising_concept(s, s_w, M, tables, advice, point_q, point_w):
+def advising_concept(s, s_w, M, tables, advice, point_q, point_w, dist):
     """The concept that advises state ``s`` (world state ``s_w``) visited ``M < H`` times:
-    the paper's lookup (SPEC 7 step 3). ``point_q, point_w`` are scratch space (m,)."""
+    the paper's lookup (SPEC 7 step 3). ``point_q, point_w`` (m,) and ``dist`` (one entry
+    per concept row) are scratch space."""
     Q, U = tables.Q, tables.U
     level = 1 if advice.level_mode == LEVEL_FLAT else advice.H - M
     lo = advice.level_offsets[level - 1]
@@ -69,8 +78,8 @@ def advising_concept(s, s_w, M, tables, advice, point_q, point_w):
     if advice.query_mode == QUERY_GIVEN:
         for i in range(m):
             point_w[i] = 1.0 / (advice.query_u[s_w, i] + 1.0)
-        return nearest_concept(advice.query_q[s_w], point_w, lo, hi, advice.center_q,
-                               advice.center_w)
+        return nearest_concept(advice.query_q[s_w], point_w, lo, hi, advice.center_q_t,
+                               advice.center_w_t, dist)
     norm = 0.0
     for i in range(m):
         norm += Q[s, i] * Q[s, i]
@@ -80,7 +89,8 @@ def advising_concept(s, s_w, M, tables, advice, point_q, point_w):
     for i in range(m):
         point_q[i] = Q[s, i] / norm
         point_w[i] = 1.0 / (U[s, i] / norm + 1.0)  # u = U / L (eq. 6)
-    return nearest_concept(point_q, point_w, lo, hi, advice.center_q, advice.center_w)
+    return nearest_concept(point_q, point_w, lo, hi, advice.center_q_t, advice.center_w_t,
+                           dist)
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -103,7 +113,8 @@ def advice_row(s, s_w, M, tables, advice, ident, state, scratch, u):
         off = advice.level_offsets
         return signature_concept(s, tables.C, state, off[ident.sig_level - 1],
                                  off[ident.sig_level], ident)
-    return advising_concept(s, s_w, M, tables, advice, scratch.point_q, scratch.point_w)
+    return advising_concept(s, s_w, M, tables, advice, scratch.point_q, scratch.point_w,
+                            scratch.dist)
 
 
 @nb.njit(cache=True, _nrt=False)

@@ -100,8 +100,8 @@ class Advice(NamedTuple):
     """
 
     H: int  # number of levels
-    center_q: np.ndarray  # (n_concepts, m) eq. 11 centres
-    center_w: np.ndarray  # (n_concepts, m) 1 / (center_u + 1): the kernel's form of eq. 15
+    center_q_t: np.ndarray  # (m, n_concepts) eq. 11 centres, transposed (one row per action)
+    center_w_t: np.ndarray  # (m, n_concepts) 1 / (center_u + 1), transposed: eq. 15's form
     action_values: np.ndarray  # (n_concepts, m) what a concept advises
     level_offsets: np.ndarray  # (H + 1,) int64
     top: int  # the top concept's row (advises a state with L = 0)
@@ -184,6 +184,7 @@ class Scratch(NamedTuple):
 
     point_q: np.ndarray  # (m,) the target's functional point q of a state
     point_w: np.ndarray  # (m,) and 1 / (u + 1)
+    dist: np.ndarray  # (n_concepts,) squared distances of the candidate concepts
     buf: np.ndarray  # (m,) softmax weights, gate masses
     adv: np.ndarray  # (m,) the values localisation advises
     filt: np.ndarray  # (X,) localisation: the filter of the current state
@@ -192,8 +193,8 @@ class Scratch(NamedTuple):
 
 def no_advice(n_actions: int) -> Advice:
     """The advice bundle of a learner without transfer (``H = 0``)."""
-    empty = np.zeros((0, n_actions))
-    return Advice(0, empty, empty, empty, np.zeros(1, np.int64), 0, 0.0, LEVEL_PAPER,
+    empty, empty_t = np.zeros((0, n_actions)), np.zeros((n_actions, 0))
+    return Advice(0, empty_t, empty_t, empty, np.zeros(1, np.int64), 0, 0.0, LEVEL_PAPER,
                   QUERY_OWN, empty, empty, 0, False, HANDOVER_OFF)
 
 

@@ -144,9 +144,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     gate = ident.gate if localise else 0.0
     src_best = _source_best(ident, gate, m)
     n_x = ident.prior.shape[0]
-    scratch = Scratch(np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(n_x),
-                      np.empty(n_x))
+    scratch = Scratch(np.empty(m), np.empty(m), np.empty(advice.center_q_t.shape[1]),
+                      np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x))
     point_q, point_w, buf, adv = scratch.point_q, scratch.point_w, scratch.buf, scratch.adv
+    dist = scratch.dist
     filt, pred = scratch.filt, scratch.pred
     src_q = ident.src_q
     xs = np.empty(state_size(world))  # the world's float state (none for tables)
@@ -178,7 +179,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                     gate <= 0.0 or belief_confidence(filt, src_best, buf) >= gate):
                 if lookup:  # the paper's lookup, called directly: the hot path
                     vals = action_values[advising_concept(s, s_w, M, tables, advice, point_q,
-                                                          point_w)]
+                                                          point_w, dist)]
                 elif localise:
                     if sample:
                         belief_sample(filt, src_q, adv, uniform(rng_state))
