@@ -12,7 +12,7 @@ Which module fills which bundle:
   :mod:`fconcepts.learning` (the learner and the world it acts in);
 - :class:`Advice`: :mod:`fconcepts.transfer` (a ``TransferPolicy``'s run);
 - :class:`IdentInputs`, :class:`IdentState`: :mod:`fconcepts.identification`;
-- :class:`Reuse`: :mod:`fconcepts.transfer` (``PolicyReuse``).
+- :class:`Reuse`: :mod:`fconcepts.learning`, from a ``PolicyReuse`` (:mod:`fconcepts.transfer`).
 
 The ``no_*`` functions below (plain Python) build the bundle of an option that is off, with
 empty arrays of the dtypes and dimensions the kernel is compiled for.
