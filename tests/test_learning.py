@@ -9,9 +9,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fconcepts import reference
+from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.errors import InputError
-from fconcepts.learning import LearnerConfig, QLearner, learn, rng_state
-from fconcepts.transfer import TransferPolicy
+from fconcepts.identification import SourceModel, localisation
+from fconcepts.learning import (
+    LearnerConfig,
+    QLearner,
+    learn,
+    rng_state,
+    sensor_bundle,
+    world_bundle,
+)
+from fconcepts.transfer import TransferPolicy, TransferRun
 from fconcepts.worlds import FiniteWorld
 
 GAMMA = 0.9
@@ -106,6 +115,22 @@ def test_kernel_matches_reference_bit_for_bit(seed, wseed, unit):
     np.testing.assert_array_equal(res.Q, Q)
     np.testing.assert_array_equal(res.U, U)
     np.testing.assert_array_equal(res.C, C)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), wseed=st.integers(0, 1000))
+def test_greedy_rollouts_match_reference_bit_for_bit(seed, wseed):
+    world = random_world(wseed)
+    rng = np.random.default_rng(wseed)
+    percept = rng.integers(0, 4, world.n_states)  # an aliasing sensor: 4 ids
+    Q = rng.normal(size=(4, world.n_actions)).round(1)  # rounded: ties happen
+    n, cap = 12, 25
+    out = np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.bool_)
+    greedy_rollouts(world_bundle(world), sensor_bundle(percept), Q, n, cap, rng_state(seed),
+                    *out)
+    ref = reference.greedy_rollouts(world, percept, Q, n, cap, rng_state(seed))
+    for got, want in zip(out, ref, strict=True):
+        np.testing.assert_array_equal(got, want)
 
 
 def random_hierarchy(rng, m, sizes):
@@ -228,6 +253,48 @@ def test_transfer_policy_rejects_bad_options(kwargs, match):
     arrays = Arrays(av, np.zeros((3, 3)), av, np.array([0, 1, 2, 3]), 2)
     with pytest.raises(InputError, match=match):
         TransferPolicy(arrays, **kwargs)
+
+
+def localising_policy(world, **kw):
+    """A localisation policy over a random three-level hierarchy, from a source that learnt
+    ``world`` with its world states as ids."""
+    source = learn(world, 60, seed=0, record_outcomes=True)
+    model = SourceModel.from_outcome_counts(world, np.arange(world.n_states),
+                                            source.outcome_counts)
+    arrays = random_hierarchy(np.random.default_rng(1), world.n_actions, [4, 2, 1])
+    return TransferPolicy(arrays, identification=localisation(model, source.Q), **kw)
+
+
+def test_a_transfer_run_continues_over_learn_calls():
+    """The identification state belongs to the run the policy starts: passing the run back
+    continues it (one long run, bit for bit); passing the policy again starts a new one."""
+    world = random_world(3)
+    policy = localising_policy(world)
+    one = QLearner(world, config=LearnerConfig(max_steps=30))
+    whole = one.learn(20, seed=7, transfer=policy)
+    two = QLearner(world, config=LearnerConfig(max_steps=30))
+    first = two.learn(8, seed=7, transfer=policy)
+    rest = two.learn(12, transfer=first.transfer_run)
+    assert isinstance(first.transfer_run, TransferRun) and rest.transfer_run is first.transfer_run
+    np.testing.assert_array_equal(np.concatenate([first.returns, rest.returns]), whole.returns)
+    np.testing.assert_array_equal(np.concatenate([first.advised, rest.advised]), whole.advised)
+    np.testing.assert_array_equal(two.Q, one.Q)
+    for got, want in zip(rest.transfer_run.state, whole.transfer_run.state, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert rest.transfer_run.state.belief_tot.sum() > 0  # the filter did run
+    fresh = two.learn(1, transfer=policy).transfer_run
+    assert fresh is not first.transfer_run
+    assert fresh.state.belief_tot.sum() < rest.transfer_run.state.belief_tot.sum()
+
+
+def test_transfer_must_be_a_policy_or_its_run():
+    world = random_world(3)
+    with pytest.raises(InputError, match="transfer must be a fconcepts.transfer.TransferPolicy"):
+        QLearner(world).learn(1, transfer=object())
+    run = QLearner(world).learn(1, seed=0, transfer=localising_policy(world)).transfer_run
+    other = chain_world(S=4)
+    with pytest.raises(InputError, match="this transfer run belongs to"):
+        QLearner(other).learn(1, seed=0, transfer=run)
 
 
 def test_transfer_off_equals_plain_learner():
