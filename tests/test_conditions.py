@@ -171,3 +171,36 @@ def test_sensitivity_end_to_end(tmp_path):
                  str(out)]) == 0
     md = (out / "taxi" / "sensitivity.md").read_text()
     assert md.count("| transfer_tau |") == 3 and "| base |" in md
+
+
+def test_condition_parameters_reach_their_conditions(grid, tmp_path):
+    """Every parameter of a condition is a protocol field: changing it changes the runs of its
+    condition (and only where it should), and its flag reaches config.json."""
+    from dataclasses import replace
+
+    from fconcepts.conditions import ConditionParams
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+
+    def runs(**params):
+        c = cfg.with_(conditions=("localisation-short", "pi-reuse", "reward-signature"),
+                      condition_params=ConditionParams(**params))
+        return run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
+
+    base = runs()
+    short = runs(short_advice=2)
+    assert short["localisation-short/advised"].sum() < base["localisation-short/advised"].sum()
+    np.testing.assert_array_equal(short["pi-reuse/returns"], base["pi-reuse/returns"])
+    assert not np.array_equal(runs(reuse_upsilon=0.5)["pi-reuse/lengths"],
+                              base["pi-reuse/lengths"])
+    assert not np.array_equal(runs(localisation_c0=1.0)["localisation-short/returns"],
+                              base["localisation-short/returns"])
+    assert main(["reproduce", "gridworld", "--runs", "1", "--episodes", "5",
+                 "--source-episodes", "50", "--conditions", "none", "--short-advice", "3",
+                 "--localisation-c0", "10", "--no-figures", "--jobs", "1",
+                 "--out", str(tmp_path)]) == 0
+    import json
+    saved = json.loads((tmp_path / "gridworld" / "config.json").read_text())["protocol"]
+    assert saved["condition_params"]["short_advice"] == 3
+    assert saved["condition_params"]["localisation_c0"] == 10.0

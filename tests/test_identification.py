@@ -240,7 +240,8 @@ class _SourceOnly:
     policy = CaseContext.policy
 
     def __init__(self, ctx):
-        for name in ("hierarchy", "source_Q", "source_U", "source_model", "transfer_tau"):
+        for name in ("hierarchy", "source_Q", "source_U", "source_model", "transfer_tau",
+                     "params"):  # params: the conditions' parameters (scalars only)
             setattr(self, name, getattr(ctx, name))
 
     def __getattr__(self, name):

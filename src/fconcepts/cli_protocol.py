@@ -31,8 +31,9 @@ import numpy as np
 
 from fconcepts import cases
 from fconcepts.cli import parse_list
+from fconcepts.conditions import ConditionParams
 from fconcepts.errors import InputError, require
-from fconcepts.experiments import ConditionParams, ProtocolConfig
+from fconcepts.experiments import ProtocolConfig
 from fconcepts.learning import LearnerConfig
 
 # fields that are not flags of their own: the positional case, and the nested dataclasses

@@ -112,8 +112,9 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
         "the curve); transfer_ratio: (A - A_none) / A_none, areas above the floor of `none`'s "
         "run-mean curve; time_to_x: the SPEC 8 single-curve episodes to x % of max (0 = never; "
         f"all levels {', '.join(str(int(v * 100)) for v in PAPER_LEVELS)} in `metrics.csv`); "
-        "final_greedy: mean return of 100 roll-outs of each run's final greedy policy "
-        "(argmax of the target's own Q, no advice; `final_greedy_success` in `metrics.csv`); "
+        f"final_greedy: mean return of {cfg.greedy_episodes} roll-outs of each run's final "
+        "greedy policy (argmax of the target's own Q, no advice; `final_greedy_success` in "
+        "`metrics.csv`); "
         "advice_quality: share of advised steps whose advised best action is optimal (value "
         "iteration on the world, for measurement only).",
         "- Tests: per-run means (jumpstart, asymptotic, total reward, transfer ratio) use the "

@@ -11,16 +11,69 @@ the paper's method does without; they are references, never the method.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from fconcepts import identification as ident
+from fconcepts import seeding
 from fconcepts.errors import require
 from fconcepts.hierarchy import Hierarchy
 from fconcepts.identification import SourceModel
 from fconcepts.transfer import PolicyReuse, TransferPolicy
 from fconcepts.worlds.base import FiniteWorld
+
+
+@dataclass(frozen=True)
+class ConditionParams:
+    """The parameters of the conditions (:mod:`fconcepts.conditions`): every one a field.
+
+    Parameters
+    ----------
+    localisation_eps : float
+        localisation: share of the prior mixed into every prediction of the filter.
+    localisation_c0 : float
+        localisation: pseudo-count of the emission estimate (chosen on root seed 0 among
+        10, 100, 1000, 10000; docs/identification.md).
+    localisation_kappa : float
+        localisation: tempering exponent of the emission.
+    short_advice : int
+        localisation-short: advise while a state's most-tried action has fewer visits than
+        this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
+    signature_level : int
+        reward-signature: the level whose concepts are matched.
+    signature_noise : float
+        reward-signature: observation noise variance added to a concept's spread.
+    model_level : int
+        model-matching: the level whose concepts make the abstract model.
+    reuse_psi : float
+        pi-reuse: probability of following the past policy at an episode's start.
+    reuse_upsilon : float
+        pi-reuse: decay of that probability per step.
+    """
+
+    localisation_eps: float = 0.05
+    localisation_c0: float = 1000.0
+    localisation_kappa: float = 1.0
+    short_advice: int = 5
+    signature_level: int = 1
+    signature_noise: float = 1.0
+    model_level: int = 1
+    reuse_psi: float = 1.0
+    reuse_upsilon: float = 0.95
+
+    def __post_init__(self) -> None:
+        require(0.0 < self.localisation_eps < 1.0,
+                f"localisation_eps must lie in (0, 1), got {self.localisation_eps}")
+        require(self.localisation_c0 > 0.0 and self.localisation_kappa > 0.0,
+                "localisation_c0 and localisation_kappa must be > 0")
+        for name in ("short_advice", "signature_level", "model_level"):
+            v = getattr(self, name)
+            require(isinstance(v, int | np.integer) and v >= 1,
+                    f"{name} must be an integer >= 1, got {v!r}")
+        require(self.signature_noise > 0.0, "signature_noise must be > 0")
+        require(0.0 <= self.reuse_psi <= 1.0 and 0.0 <= self.reuse_upsilon <= 1.0,
+                "reuse_psi and reuse_upsilon must lie in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -39,6 +92,7 @@ class CaseContext:
     target_percept: np.ndarray
     transfer_tau: float | None = None
     source_model: SourceModel | None = None  # the source's own empirical model (issue 7)
+    params: ConditionParams = field(default_factory=ConditionParams)
 
     @property
     def n_target_ids(self) -> int:
@@ -114,10 +168,9 @@ def shuffled_arrays(arrays, rng: np.random.Generator):
 
 
 def _shuffled(ctx, seed):
-    # a permutation per run, from the run's own seed (so it is paired and reproducible)
-    rng = np.random.default_rng(np.random.SeedSequence(seed.entropy,
-                                                       spawn_key=(*seed.spawn_key, 1)))
-    p = TransferPolicy(shuffled_arrays(ctx.hierarchy.to_arrays(), rng), tau=ctx.transfer_tau)
+    # a permutation per run, from the run's own stream (so it is paired and reproducible)
+    p = TransferPolicy(shuffled_arrays(ctx.hierarchy.to_arrays(), seeding.shuffled(seed)),
+                       tau=ctx.transfer_tau)
     return RunSetup(p.initial_q(), p)
 
 
@@ -126,7 +179,8 @@ def _oracle_q(ctx, seed):
 
 
 def _pi_reuse(ctx, seed):
-    return RunSetup(reuse=PolicyReuse(ctx.source_greedy()))
+    return RunSetup(reuse=PolicyReuse(ctx.source_greedy(), psi=ctx.params.reuse_psi,
+                                      upsilon=ctx.params.reuse_upsilon))
 
 
 def _oracle_query(ctx, seed):
@@ -168,30 +222,30 @@ def _scaled_advice(ctx, seed, handover="off"):
 
 def _reward_signature(ctx, seed, handover="off"):
     sig = _cached(ctx, "signature", lambda: ident.signature_identification(
-        ctx.hierarchy, _model(ctx), level=1))
+        ctx.hierarchy, _model(ctx), level=ctx.params.signature_level,
+        noise_var=ctx.params.signature_noise))
     p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, identification=sig,
                        handover=handover)
     return RunSetup(_unit_top(ctx), p)
 
 
-# localisation-short: advice length, chosen on seed 0 among 5, 8, 10 and H
-# (docs/identification.md)
-SHORT_ADVICE = 5
-
-
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
                   gate=0.0):
     key = f"localisation-{sample}-{gate}"
-    loc = _cached(ctx, key, lambda: ident.localisation(_model(ctx), ctx.source_Q, sample=sample,
-                                                       gate=gate))
+    pr = ctx.params
+    loc = _cached(ctx, key, lambda: ident.localisation(
+        _model(ctx), ctx.source_Q, eps=pr.localisation_eps, c0=pr.localisation_c0,
+        kappa=pr.localisation_kappa, sample=sample, gate=gate))
     p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
                        handover=handover, advise_visits=advise_visits, fade=fade)
     return RunSetup(_unit_top(ctx), p)
 
 
 def _model_matching(ctx, seed):
+    pr = ctx.params
     mm = _cached(ctx, "model-matching", lambda: ident.model_matching(
-        ctx.hierarchy, _model(ctx), ctx.source_Q, level=1))
+        ctx.hierarchy, _model(ctx), ctx.source_Q, level=pr.model_level,
+        eps=pr.localisation_eps, c0=pr.localisation_c0, kappa=pr.localisation_kappa))
     return RunSetup(_unit_top(ctx), TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau,
                                                    identification=mm))
 
@@ -212,10 +266,11 @@ IDENTIFICATION = (
     Condition("localisation-explore", "localisation, and the actions of s never tried raised "
               "to its best tried value when the advice of s ends (the target explores them)",
               False, lambda ctx, seed: _localisation(ctx, seed, handover="explore")),
-    Condition("localisation-short", "localisation advising only the first "
-              f"{SHORT_ADVICE} visits of a state (M < {SHORT_ADVICE} instead of M < H), so "
-              "that the target's own exploration starts sooner", False,
-              lambda ctx, seed: _localisation(ctx, seed, advise_visits=SHORT_ADVICE)),
+    Condition("localisation-short", "localisation advising only the first `short_advice` "
+              "(default 5) visits of a state (M < short_advice instead of M < H), so that the "
+              "target's own exploration starts sooner", False,
+              lambda ctx, seed: _localisation(ctx, seed,
+                                              advise_visits=ctx.params.short_advice)),
     Condition("posterior-sampling", "localisation, advising with the source values of one "
               "source state drawn from the posterior at each advised step (Thompson sampling)",
               False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
@@ -241,7 +296,8 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
     Condition("oracle-q", "Q initialised from the source's Q through the true mapping "
               "(known-mapping bound)", True, _oracle_q),
     Condition("pi-reuse", "probabilistic policy reuse of the source's greedy policy through "
-              "the true mapping, psi = 1, upsilon = 0.95 (Fernandez and Veloso 2006)", True,
+              "the true mapping, psi = reuse_psi (1), upsilon = reuse_upsilon (0.95) "
+              "(Fernandez and Veloso 2006)", True,
               _pi_reuse),
     Condition("oracle-query", "the paper's method, concepts looked up with the source's point "
               "of the true state (diagnostic)", True, _oracle_query),

@@ -18,7 +18,7 @@ import numpy as np
 from fconcepts import cases, seeding
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
-from fconcepts.conditions import CONDITIONS, CaseContext
+from fconcepts.conditions import CONDITIONS, CaseContext, ConditionParams
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds
@@ -33,58 +33,6 @@ log = logging.getLogger(__name__)
 PAPER_CONDITIONS = ("none", "hierarchy")
 # the world options of protocols written before the case registry (config.json version 1)
 _OLD_OPTIONS = {"noise": None, "map": None, "rewards": "paper"}
-
-
-@dataclass(frozen=True)
-class ConditionParams:
-    """The parameters of the conditions (:mod:`fconcepts.conditions`): every one a field.
-
-    Parameters
-    ----------
-    localisation_eps : float
-        localisation: share of the prior mixed into every prediction of the filter.
-    localisation_c0 : float
-        localisation: pseudo-count of the emission estimate (chosen on root seed 0 among
-        10, 100, 1000, 10000; docs/identification.md).
-    localisation_kappa : float
-        localisation: tempering exponent of the emission.
-    short_advice : int
-        localisation-short: advise while a state's most-tried action has fewer visits than
-        this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
-    signature_level : int
-        reward-signature: the level whose concepts are matched.
-    signature_noise : float
-        reward-signature: observation noise variance added to a concept's spread.
-    model_level : int
-        model-matching: the level whose concepts make the abstract model.
-    reuse_psi : float
-        pi-reuse: probability of following the past policy at an episode's start.
-    reuse_upsilon : float
-        pi-reuse: decay of that probability per step.
-    """
-
-    localisation_eps: float = 0.05
-    localisation_c0: float = 1000.0
-    localisation_kappa: float = 1.0
-    short_advice: int = 5
-    signature_level: int = 1
-    signature_noise: float = 1.0
-    model_level: int = 1
-    reuse_psi: float = 1.0
-    reuse_upsilon: float = 0.95
-
-    def __post_init__(self) -> None:
-        require(0.0 < self.localisation_eps < 1.0,
-                f"localisation_eps must lie in (0, 1), got {self.localisation_eps}")
-        require(self.localisation_c0 > 0.0 and self.localisation_kappa > 0.0,
-                "localisation_c0 and localisation_kappa must be > 0")
-        for name in ("short_advice", "signature_level", "model_level"):
-            v = getattr(self, name)
-            require(isinstance(v, int | np.integer) and v >= 1,
-                    f"{name} must be an integer >= 1, got {v!r}")
-        require(self.signature_noise > 0.0, "signature_noise must be > 0")
-        require(0.0 <= self.reuse_psi <= 1.0 and 0.0 <= self.reuse_upsilon <= 1.0,
-                "reuse_psi and reuse_upsilon must lie in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -131,6 +79,8 @@ class ProtocolConfig:
         can be compared on the same paired target runs.
     order_seed : int or None
         Seed of the shuffled BSAS order (None: ``seed``).
+    greedy_episodes : int
+        Roll-outs of each run's final greedy policy (argmax of the target's own Q).
     condition_params : ConditionParams
         The parameters of the conditions.
     """
@@ -153,11 +103,12 @@ class ProtocolConfig:
     concepts: str | None = None
     source_seed: int | None = None
     order_seed: int | None = None
+    greedy_episodes: int = 100
     condition_params: ConditionParams = field(default_factory=ConditionParams)
 
     def __post_init__(self) -> None:
         spec = cases.get(self.case)
-        for name in ("runs", "episodes"):
+        for name in ("runs", "episodes", "greedy_episodes"):
             v = getattr(self, name)
             require(isinstance(v, int | np.integer) and v >= 1,
                     f"{name} must be an integer >= 1, got {v!r}")
@@ -332,8 +283,6 @@ def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.n
 LEARN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal", "level_advised",
                 "level_optimal")
 RUN_FIELDS = (*LEARN_FIELDS, "greedy_return", "greedy_success")
-# Roll-outs of each run's final greedy policy (argmax of the target's own Q, no advice).
-GREEDY_EPISODES = 100
 
 
 greedy_seed = seeding.greedy  # run k's final greedy roll-outs (paired, apart from the learner)
@@ -344,7 +293,7 @@ def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str,
     """What every run of the case shares (see :mod:`fconcepts.conditions`)."""
     return CaseContext(world, source.hierarchy, source.Q, source.U,
                        perceptions["source"].percept, perceptions["target"].percept,
-                       cfg.transfer_tau, source.model)
+                       cfg.transfer_tau, source.model, cfg.condition_params)
 
 
 def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
@@ -352,7 +301,7 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
     """Run k of every condition, all from run k's seed (paired). Returns flat arrays
     ``{condition}/{field}`` for each field of ``RUN_FIELDS``: per episode (episodes,), per
     hierarchy level (H + 1,) for ``level_*``, and (1,) for ``greedy_*``: the mean return and
-    success rate of ``GREEDY_EPISODES`` roll-outs of the run's final greedy policy (the
+    success rate of ``cfg.greedy_episodes`` roll-outs of the run's final greedy policy (the
     target's own Q; advice plays no part).
 
     ``optimal`` (world states, actions) only scores the advice; the agents never see it.
@@ -364,7 +313,7 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
         res = agent.learn(cfg.episodes, seed=seed, transfer=setup.transfer,
                           optimal=optimal if setup.transfer is not None else None,
                           reuse=setup.reuse)
-        g = greedy_check(ctx.world, ctx.target_percept, agent.Q, GREEDY_EPISODES,
+        g = greedy_check(ctx.world, ctx.target_percept, agent.Q, cfg.greedy_episodes,
                          greedy_seed(seed), cfg.learner.max_steps)
         for f in LEARN_FIELDS:
             out[f"{cond}/{f}"] = getattr(res, f)

@@ -25,9 +25,8 @@ from fconcepts._kernels import bundles as kb
 from fconcepts._kernels.learning import run_episodes
 from fconcepts._kernels.world import SENSOR_TABLE, WORLD_TABLES
 from fconcepts.errors import InputError, require
+from fconcepts.seeding import SeedLike, kernel_state
 from fconcepts.worlds.base import FiniteWorld
-
-SeedLike = int | np.random.SeedSequence | None
 
 
 class TransferRun(Protocol):
@@ -167,13 +166,7 @@ class LearningResult:
         return int(self.cut.sum())
 
 
-def rng_state(seed: SeedLike) -> np.ndarray:
-    """A fresh xoshiro256** state (uint64[4]) from a seed or ``SeedSequence``."""
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    state = ss.generate_state(4, dtype=np.uint64)
-    if not state.any():  # the all-zero state is the one xoshiro cannot leave
-        state[0] = 1
-    return state
+rng_state = kernel_state  # a seed's xoshiro256** state (fconcepts.seeding owns the streams)
 
 
 def world_bundle(world: FiniteWorld) -> kb.World:
