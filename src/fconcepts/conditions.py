@@ -10,6 +10,7 @@ the paper's method does without; they are references, never the method.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -22,6 +23,11 @@ from fconcepts.hierarchy import Hierarchy
 from fconcepts.identification import SourceModel
 from fconcepts.transfer import PolicyReuse, TransferPolicy
 from fconcepts.worlds.base import FiniteWorld
+
+
+def _default(fn, name: str):
+    """The default of ``fn``'s keyword ``name``."""
+    return inspect.signature(fn).parameters[name].default
 
 
 @dataclass(frozen=True)
@@ -52,15 +58,16 @@ class ConditionParams:
         pi-reuse: decay of that probability per step.
     """
 
-    localisation_eps: float = 0.05
-    localisation_c0: float = 1000.0
-    localisation_kappa: float = 1.0
+    # the defaults are those of the functions the conditions call (their one home)
+    localisation_eps: float = _default(ident.localisation, "eps")
+    localisation_c0: float = _default(ident.localisation, "c0")
+    localisation_kappa: float = _default(ident.localisation, "kappa")
     short_advice: int = 5
-    signature_level: int = 1
-    signature_noise: float = 1.0
-    model_level: int = 1
-    reuse_psi: float = 1.0
-    reuse_upsilon: float = 0.95
+    signature_level: int = _default(ident.signature_identification, "level")
+    signature_noise: float = _default(ident.signature_identification, "noise_var")
+    model_level: int = _default(ident.model_matching, "level")
+    reuse_psi: float = _default(PolicyReuse, "psi")
+    reuse_upsilon: float = _default(PolicyReuse, "upsilon")
 
     def __post_init__(self) -> None:
         require(0.0 < self.localisation_eps < 1.0,
