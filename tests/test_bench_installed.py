@@ -3,6 +3,7 @@ the benchmarks ship inside the package."""
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -12,8 +13,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_bench_runs_from_an_installed_wheel(tmp_path):
+    project = tmp_path / "project"  # a copy, so that the build leaves nothing in the checkout
+    shutil.copytree(ROOT / "src", project / "src",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, project / name)
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                            str(tmp_path / "wheel"), str(ROOT)], capture_output=True, text=True)
+                            str(tmp_path / "wheel"), str(project)], capture_output=True,
+                           text=True)
     assert built.returncode == 0, built.stderr
     wheel = next((tmp_path / "wheel").glob("*.whl"))
     site = tmp_path / "site"

@@ -285,7 +285,6 @@ LEARN_FIELDS = ("returns", "lengths", "cut", "advised", "advised_optimal", "leve
 RUN_FIELDS = (*LEARN_FIELDS, "greedy_return", "greedy_success")
 
 
-greedy_seed = seeding.greedy  # run k's final greedy roll-outs (paired, apart from the learner)
 
 
 def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str, Perception],
@@ -314,7 +313,7 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
                           optimal=optimal if setup.transfer is not None else None,
                           reuse=setup.reuse)
         g = greedy_check(ctx.world, ctx.target_percept, agent.Q, cfg.greedy_episodes,
-                         greedy_seed(seed), cfg.learner.max_steps)
+                         seeding.greedy(seed), cfg.learner.max_steps)
         for f in LEARN_FIELDS:
             out[f"{cond}/{f}"] = getattr(res, f)
         out[f"{cond}/greedy_return"] = np.array([g.mean_return])
