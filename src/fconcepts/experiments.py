@@ -296,8 +296,10 @@ def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str,
 
 
 def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
-            optimal: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """Run k of every condition, all from run k's seed (paired). Returns flat arrays
+            optimal: np.ndarray | None = None,
+            conditions: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """Run k of every condition (or of ``conditions``), all from run k's seed (paired); a
+    condition's run does not depend on which others are computed beside it. Returns flat arrays
     ``{condition}/{field}`` for each field of ``RUN_FIELDS``: per episode (episodes,), per
     hierarchy level (H + 1,) for ``level_*``, and (1,) for ``greedy_*``: the mean return and
     success rate of ``cfg.greedy_episodes`` roll-outs of the run's final greedy policy (the
@@ -306,7 +308,7 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
     ``optimal`` (world states, actions) only scores the advice; the agents never see it.
     """
     out: dict[str, np.ndarray] = {}
-    for cond in cfg.conditions:
+    for cond in cfg.conditions if conditions is None else conditions:
         setup = CONDITIONS[cond].setup(ctx, seed)
         agent = QLearner(ctx.world, ctx.target_percept, cfg.learner, q_init=setup.q_init)
         res = agent.learn(cfg.episodes, seed=seed, transfer=setup.transfer,

@@ -165,11 +165,11 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     optimal = optimal_actions(world, cfg.learner.gamma) if cfg.learner.gamma < 1 else None
 
     def make_run():
-        return lambda k: run_one(cfg, ctx, run_seeds[k], optimal)
+        return lambda k, conditions: run_one(cfg, ctx, run_seeds[k], optimal, conditions)
 
     keys = [f"{c}/{f}" for c in cfg.conditions for f in RUN_FIELDS]
     runs = Executor(jobs, stream=stream).run(make_run, cfg.runs, RunStore(folder), keys,
-                                             label=cfg.spec.name)
+                                             cfg.conditions, label=cfg.spec.name)
     data = {c: {f: np.stack([runs[k][f"{c}/{f}"] for k in range(cfg.runs)]) for f in RUN_FIELDS}
             for c in cfg.conditions}
     atomic_savez(folder / "results.npz",

@@ -1,5 +1,5 @@
-"""The executor: many independent runs, as cells spread over processes, saved one by one,
-resumable.
+"""The executor: many independent runs, as cells (one condition on a block of runs) spread
+over processes, saved run by run, resumable.
 
 Each finished run k is written atomically (temporary file, then rename) to
 ``runs/run_{k:05d}.npz`` in the case's output folder, holding every condition's episode arrays.
@@ -37,7 +37,8 @@ from fconcepts.io import atomic_savez, remove_stale_temporaries
 
 log = logging.getLogger(__name__)
 
-RunFn = Callable[[int], dict[str, np.ndarray]]
+# run k of the given conditions -> its arrays, keyed "<condition>/<field>"
+RunFn = Callable[[int, tuple[str, ...]], dict[str, np.ndarray]]
 
 
 class RunStore:
@@ -143,9 +144,9 @@ def _init_worker(make_run: Callable[[], RunFn], parent: int | None = None) -> No
     _WORKER["run"] = make_run()
 
 
-def _run_cell(cell: Cell) -> list[tuple[int, dict[str, np.ndarray]]]:
+def _run_cell(cell: Cell) -> tuple[Cell, list[tuple[int, dict[str, np.ndarray]]]]:
     run = _WORKER["run"]
-    return [(k, run(k)) for k in cell.runs]
+    return cell, [(k, run(k, (cell.condition,))) for k in cell.runs]
 
 
 class Terminated(Exception):
@@ -161,14 +162,16 @@ def _on_sigterm(signum, frame):  # noqa: ARG001
 
 @dataclass(frozen=True)
 class Cell:
-    """One unit of work: a block of runs of one case and its parameters.
+    """One unit of work: one condition of a case and its parameters, on a block of runs.
 
-    A cell is a pure task: each run ``k`` of it computes every condition of the case's
-    configuration from run k's own seed (:mod:`fconcepts.seeding`), so its result depends on
-    its content only, never on where, when or beside what it runs.
+    A cell is a pure task: each run ``k`` of it computes the condition from run k's own seed
+    (:mod:`fconcepts.seeding`), so its result depends on its content only, never on where,
+    when or beside what it runs; the runs of one condition are independent of the other
+    conditions' (paired by their seeds only).
     """
 
     label: str
+    condition: str
     runs: tuple[int, ...]
 
 
@@ -195,17 +198,21 @@ class Executor:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.jobs, self.backend, self.stream = max(1, int(jobs)), backend, stream
 
-    def cells(self, label: str, todo: list[int]) -> list[Cell]:
-        """``todo`` cut into blocks: about eight per process, at most 25 runs each."""
+    def cells(self, label: str, conditions: tuple[str, ...], todo: list[int]) -> list[Cell]:
+        """``todo`` cut into blocks (about eight per process, at most 25 runs each), one cell
+        per condition and block, block by block (so that whole runs finish early)."""
         size = max(1, min(25, len(todo) // (self.jobs * 8)))
-        return [Cell(label, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
+        return [Cell(label, c, tuple(todo[i:i + size])) for i in range(0, len(todo), size)
+                for c in conditions]
 
     def run(self, make_run: Callable[[], RunFn], n_runs: int, store: RunStore,
-            keys: list[str], label: str = "runs") -> dict[int, dict[str, np.ndarray]]:
+            keys: list[str], conditions: tuple[str, ...],
+            label: str = "runs") -> dict[int, dict[str, np.ndarray]]:
         """Compute every run not yet in ``store``; return all ``n_runs`` runs.
 
-        ``make_run()`` builds, once per process, the function that computes run k. On SIGTERM
-        or Ctrl-C the saved runs stay and the error goes up.
+        ``make_run()`` builds, once per process, the function that computes run k of some
+        conditions. A run is saved once all its ``conditions`` are done. On SIGTERM or Ctrl-C
+        the saved runs stay and the error goes up.
         """
         results: dict[int, dict[str, np.ndarray]] = {}
         remove_stale_temporaries(store.folder)
@@ -225,38 +232,36 @@ class Executor:
             if self.jobs <= 1 or len(todo) == 1 or "fork" not in get_all_start_methods():
                 run = make_run()
                 for k in todo:
-                    results[k] = run(k)
+                    results[k] = run(k, conditions)
                     store.save(k, results[k])
                     progress.update()
             else:
-                _run_parallel(make_run, self.cells(label, todo), store, results, self.jobs,
-                              progress)
+                _run_parallel(make_run, self.cells(label, conditions, todo), store, results,
+                              self.jobs, progress, len(conditions))
         finally:
             signal.signal(signal.SIGTERM, old)
         return results
 
 
-def run_all(make_run: Callable[[], RunFn], n_runs: int, store: RunStore, keys: list[str],
-            jobs: int, label: str = "runs", stream: TextIO | None = None
-            ) -> dict[int, dict[str, np.ndarray]]:
-    """:meth:`Executor.run` on ``jobs`` processes."""
-    return Executor(jobs, stream=stream).run(make_run, n_runs, store, keys, label)
-
-
-def _run_parallel(make_run, cells, store, results, jobs, progress) -> None:
+def _run_parallel(make_run, cells, store, results, jobs, progress, n_conditions) -> None:
     # fork: workers inherit the world and the hierarchy (and the loaded kernels) for free
     ctx = get_context("fork") if "fork" in get_all_start_methods() else None
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
                                initargs=(make_run, os.getpid()))
     try:
         pending = {pool.submit(_run_cell, c) for c in cells}
+        partial: dict[int, dict[str, np.ndarray]] = {}
+        parts: dict[int, int] = {}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                for k, arrays in fut.result():
-                    results[k] = arrays
-                    store.save(k, arrays)
-                    progress.update()
+                for k, arrays in fut.result()[1]:
+                    partial.setdefault(k, {}).update(arrays)
+                    parts[k] = parts.get(k, 0) + 1
+                    if parts[k] == n_conditions:  # every condition of run k: save it
+                        results[k] = partial.pop(k)
+                        store.save(k, results[k])
+                        progress.update()
     except BaseException:
         procs = list((getattr(pool, "_processes", None) or {}).values())
         manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets both
