@@ -54,6 +54,9 @@ class PastPolicy(Protocol):
     upsilon: float
 
 
+TAU_UNITS = ("episode", "step")  # what the temperature's n counts
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Parameters of the learner (SPEC 2). Defaults are the paper's.
@@ -84,7 +87,7 @@ class LearnerConfig:
     tau_scale: float = 1.0
     tau_decay: float = 1.0
     tau_min: float = 1.0
-    tau_unit: str = "episode"
+    tau_unit: str = field(default="episode", metadata={"choices": TAU_UNITS})
     max_steps: int = 1000
 
     def __post_init__(self) -> None:
@@ -102,7 +105,7 @@ class LearnerConfig:
                 "tau must stay positive: tau_min > 0, or tau_scale > 0 with tau_decay = 0")
         require(self.tau_min > 0.0 or self.tau_decay == 0.0,
                 "with tau_min = 0 the temperature decays to 0; set tau_min > 0 (tau not positive)")
-        require(self.tau_unit in ("episode", "step"),
+        require(self.tau_unit in TAU_UNITS,
                 f"tau_unit must be 'episode' or 'step', got {self.tau_unit!r}")
         require(int(self.max_steps) == self.max_steps and self.max_steps >= 1,
                 f"max_steps must be an integer >= 1, got {self.max_steps}")
