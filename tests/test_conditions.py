@@ -15,6 +15,7 @@ from fconcepts.experiments import (
     seeds,
     train_source,
 )
+from fconcepts.hierarchy import HierarchyArrays
 from fconcepts.learning import LearnerConfig, QLearner
 from fconcepts.sensitivity import N_ORDERS, N_SOURCES, variants
 from fconcepts.transfer import PolicyReuse, TransferPolicy
@@ -104,14 +105,8 @@ def test_oracle_query_looks_up_with_the_given_points():
     """Two level-1 concepts advising action 0 and action 1; every world state's query point is
     concept 1's centre, so every advised step takes action 1 (transfer tau 1e-3), whatever the
     target's own point says."""
-    class A(NamedTuple):
-        center_q: np.ndarray
-        center_u: np.ndarray
-        action_values: np.ndarray
-        level_offsets: np.ndarray
-        top: int
     av = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
-    arrays = A(av, np.zeros((3, 2)), av, np.array([0, 2, 3]), 2)
+    arrays = HierarchyArrays(av, np.zeros((3, 2)), av, np.array([0, 2, 3]), 2)
     world = FiniteWorld.from_outcomes([[[(1.0, 0, 0.0, False)]] * 2], [1.0])
     q = np.tile([0.0, 1.0], (1, 1))
     policy = TransferPolicy(arrays, tau=1e-3, query_points=(q, np.zeros((1, 2))))

@@ -59,14 +59,7 @@ def test_borrowed_bundles_leak_nothing():
         from fconcepts.experiments import greedy_check
         from fconcepts.transfer import PolicyReuse, TransferPolicy
         from fconcepts.worlds import FiniteWorld
-        from typing import NamedTuple
-
-        class A(NamedTuple):
-            center_q: np.ndarray
-            center_u: np.ndarray
-            action_values: np.ndarray
-            level_offsets: np.ndarray
-            top: int
+        from fconcepts.hierarchy import HierarchyArrays as A
 
         rng = np.random.default_rng(0)
         S, m = 8, 3
