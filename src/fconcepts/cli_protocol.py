@@ -2,10 +2,10 @@
 
 Their flags are generated from the configuration dataclasses (:class:`ProtocolConfig`, its
 nested :class:`~fconcepts.learning.LearnerConfig` and
-:class:`~fconcepts.experiments.ConditionParams`): a field becomes ``--kebab-case``, its type
-the flag's parser (``Literal`` gives the choices), and its entry in the class's numpydoc
-``Parameters`` section the help text. A new parameter is one field. The case's world options
-become flags too (``--noise``, ``--map``, ... from the built-in cases' records, and
+:class:`~fconcepts.conditions.ConditionParams`): a field becomes ``--kebab-case``, its type
+the flag's parser (its metadata's ``choices``, the flag's choices), and its entry in the class's
+numpydoc ``Parameters`` section the help text. A new parameter is one field. The case's world
+options become flags too (``--noise``, ``--map``, ... from the built-in cases' records, and
 ``--option NAME=VALUE`` for any case's). Every flag defaults to "not given", so the
 configuration's own defaults (or the case's) apply.
 
@@ -39,7 +39,6 @@ from fconcepts.learning import LearnerConfig
 # fields that are not flags of their own: the positional case, and the nested dataclasses
 # (their fields are flags) and the world options (flags of their own, below)
 _NOT_FLAGS = {"case", "learner", "condition_params", "options"}
-_NESTED = {"learner": LearnerConfig, "condition_params": ConditionParams}
 
 
 def field_help(cls: type) -> dict[str, str]:
@@ -100,27 +99,13 @@ def _flag_spec(name: str, hint: Any, choices: tuple | None = None) -> dict[str, 
     if typing.get_origin(hint) in (typing.Union, types.UnionType):  # X | None
         hint = next(a for a in args if a is not type(None))
         args = typing.get_args(hint)
-    origin = typing.get_origin(hint)
-    if origin is typing.Literal:
-        return {"choices": args}
-    if origin is tuple:
+    if typing.get_origin(hint) is tuple:
         return {"type": _tuple(args[0], flag), "metavar": "A,B,..."}
-    if hint is bool:
-        return {"type": _bool(flag), "metavar": "{true,false}"}
     if hint is int:  # counts are at least 1 (the convention of every config); seeds: checked
         return {"type": _number(int, flag, None if name.endswith("seed") else 1)}  # by it
     if hint is float:
         return {"type": _number(float, flag)}
     return {"type": str}
-
-
-def _bool(flag: str) -> Callable[[str], bool]:
-    def parse(text: str) -> bool:
-        t = text.lower()
-        if t not in ("true", "false", "1", "0", "yes", "no"):
-            raise argparse.ArgumentTypeError(f"{flag} must be true or false, got {text!r}")
-        return t in ("true", "1", "yes")
-    return parse
 
 
 def _config_flags(p: argparse.ArgumentParser, cls: type, skip: set[str],
@@ -217,21 +202,17 @@ def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None 
                 f"--{key} needs a single case, not 'all'")
     learner, params = _given(args, LearnerConfig), _given(args, ConditionParams)
     opts = _options(args)
-    out = []
-    for name in names:
-        case = cases.get(name)
-        base = case.learner or LearnerConfig()
-        mine = {k: v for k, v in opts.items() if k in case.options}
-        others = sorted(set(opts) - set(case.options))
-        require(not others or len(names) > 1 and all(
-            any(k in cases.get(n).options for n in names) for k in others),
-            f"case {case.name!r} takes no option {', '.join(others)}; its options are "
-            f"{', '.join(case.options) or 'none'}")
-        out.append(ProtocolConfig(
-            case=name, **given, options=mine,
-            learner=dataclasses.replace(base, **learner) if learner else None,
-            condition_params=ConditionParams(**params)))
-    return out
+    specs = [cases.get(name) for name in names]
+    unknown = sorted(set(opts) - {k for case in specs for k in case.options})
+    require(not unknown, f"case {specs[0].name!r} takes no option {', '.join(unknown)}; its "
+                         f"options are {', '.join(specs[0].options) or 'none'}" if len(specs) == 1
+            else f"no case of {', '.join(names)} takes option {', '.join(unknown)}")
+    return [ProtocolConfig(case=name, **given,
+                           options={k: v for k, v in opts.items() if k in case.options},
+                           learner=dataclasses.replace(case.learner or LearnerConfig(),
+                                                       **learner),
+                           condition_params=ConditionParams(**params))
+            for name, case in zip(names, specs, strict=True)]
 
 
 @dataclass(frozen=True)
@@ -261,7 +242,6 @@ class ExperimentCommand:
     def run(self, args: argparse.Namespace) -> int:
         """The one loop: every configuration the flags name, then ``finish``."""
         jobs = args.jobs or os.cpu_count() or 1
-        require(jobs >= 1, f"--jobs must be at least 1, got {jobs}")
         cfgs = configs_from_args(args, self.defaults)
         outs = [self.run_case(cfg, args, jobs) for cfg in cfgs]
         if self.finish is not None:

@@ -168,17 +168,17 @@ class ProtocolConfig:
         ``noise``, ``map`` and ``rewards`` whatever the case)."""
         d = dict(d)
         takes = cases.get(d["case"]).options
-        options = {k: d.pop(k) for k in list(d) if k in takes and k not in cls.__dataclass_fields__}
+        options = {**d.pop("options", {}), **{k: d.pop(k) for k in list(d) if k in takes}}
         for k, default in _OLD_OPTIONS.items():  # an earlier version's option of another case
-            if k in d and k not in cls.__dataclass_fields__ and d[k] == default:
-                d.pop(k)
+            if d.get(k, default) == default:
+                d.pop(k, None)
         extra = sorted(set(d) - set(cls.__dataclass_fields__))
         require(not extra, f"unknown protocol parameter(s) {extra}")
         d["learner"] = LearnerConfig(**d.get("learner") or {})
         d["condition_params"] = ConditionParams(**d.get("condition_params", {}))
         d["thresholds"] = tuple(d.get("thresholds", ()))
         d["conditions"] = tuple(d.get("conditions", PAPER_CONDITIONS))
-        return cls(**d, options={**d.pop("options", {}), **options})
+        return cls(**d, options=options)
 
     def with_(self, **changes: Any) -> ProtocolConfig:
         """A copy with some fields changed."""

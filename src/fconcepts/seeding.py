@@ -45,18 +45,6 @@ SeedLike = int | np.random.SeedSequence | None
 _GREEDY_KEY = 0x67726479  # "grdy": the final greedy roll-outs of a run
 _SHUFFLED_KEY = 1  # the shuffled control's permutation
 
-#: The streams and what each feeds (the table above, for reports and docs).
-STREAMS = {
-    "source": "the source agent's learner",
-    "source_check": "the source's greedy check (and the optimal policy's)",
-    "run": "target run k's learner, in every condition",
-    "greedy": "run k's final greedy roll-outs",
-    "shuffled": "the shuffled control's permutation of run k",
-    "order": "the shuffled BSAS order",
-    "bootstrap": "the resampling of the reports' intervals",
-}
-
-
 def _extend(seq: np.random.SeedSequence, key: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, key))
 
