@@ -49,6 +49,13 @@ def test_the_builtin_env_table_agrees_with_the_records():
     from fconcepts.worlds.gym_env import GridWorldEnv, TaxiEnv  # their old home still works
 
     assert GridWorldEnv is gridworld.GridWorldEnv and TaxiEnv is taxi.TaxiEnv
+    # the envs' truncation mirrors the learner's step cap (kept apart so that import
+    # fconcepts loads no kernel): the two may not drift
+    from fconcepts.learning import LearnerConfig
+
+    assert cases.MAX_EPISODE_STEPS == LearnerConfig().max_steps
+    assert all(gym.spec(i).max_episode_steps == LearnerConfig().max_steps
+               for i in cases.BUILTIN_ENVS)
 
 
 def _corridor(n=4, step=-1.0):
