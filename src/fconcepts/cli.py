@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 
 from fconcepts._version import __version__
-from fconcepts.errors import InputError
+from fconcepts.errors import InputError, require
 from fconcepts.runner import Terminated
 
 # Command modules, registered in this order. A module that is absent is skipped, so that the
@@ -88,6 +88,29 @@ def parse_list(text: str, flag: str, item: type = float) -> tuple:
     except ValueError:
         raise InputError(f"{flag} must be comma-separated numbers such as 0.3,0.5,0.7, got "
                          f"{text!r}") from None
+
+
+def parse_assignments(items: Sequence[str], flag: str = "--option") -> dict[str, str]:
+    """``NAME=VALUE`` items (every command's ``--option``) as a dict; names in snake case."""
+    out = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        name = name.strip().replace("-", "_")
+        require(bool(eq and name), f"{flag} takes NAME=VALUE, got {item!r}")
+        out[name] = value
+    return out
+
+
+def unknown_case(name: str, all_too: bool = False) -> str | None:
+    """Why ``name`` names no case (None when it may: a known name, ``module:name``, which is
+    checked when it is loaded, or with ``all_too`` "all"), in argparse's words for a bad
+    choice."""
+    from fconcepts import cases
+
+    if ":" in name or name in cases.names() or (all_too and name == "all"):
+        return None
+    known = ", ".join([*cases.names(), *(["all"] if all_too else [])])
+    return f"invalid choice: {name!r} (choose from {known}, or your own case as module:name)"
 
 
 _RESUME = "; finished runs are saved, the same command resumes"

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from fconcepts import cases
-from fconcepts.cli import parse_list
+from fconcepts.cli import parse_assignments, parse_list, unknown_case
 from fconcepts.conditions import ConditionParams
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import ProtocolConfig
@@ -175,11 +175,7 @@ def _given(args: argparse.Namespace, cls: type) -> dict[str, Any]:
 def _options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {k[len("option_"):]: v for k, v in vars(args).items()
             if k.startswith("option_") and v is not None}
-    for item in args.option:
-        name, eq, value = item.partition("=")
-        require(eq and name, f"--option takes NAME=VALUE, got {item!r}")
-        opts[name.strip().replace("-", "_")] = value
-    return opts
+    return {**opts, **parse_assignments(args.option)}
 
 
 def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None = None
@@ -191,9 +187,8 @@ def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None 
         return [load_config(Path(args.from_config))]
     require(args.case is not None, "name a case (" + ", ".join(cases.names()) + ", all, or "
             "module:name) or pass --from")
-    if args.case != "all" and ":" not in args.case and args.case not in cases.names():
-        raise InputError(f"argument case: invalid choice: {args.case!r} (choose from "
-                         f"{', '.join(cases.names())}, all, or your own case as module:name)")
+    why = unknown_case(args.case, all_too=True)
+    require(why is None, f"argument case: {why}")
     names = cases.builtin_names() if args.case == "all" else (args.case,)
     given = {**{k: v for k, v in (defaults or {}).items() if k != "out"},
              **_given(args, ProtocolConfig)}

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from fconcepts import cases
+from fconcepts.cli import parse_assignments, unknown_case
 from fconcepts.errors import InputError, require
 from fconcepts.perception import decision_states
 
@@ -39,11 +40,10 @@ def register(subparsers: Any) -> None:
 
 def _case_name(text: str) -> str:
     """``text`` if it can name a case (``module:name`` is checked when it is loaded)."""
-    if ":" in text or text in cases.names():
-        return text
-    raise argparse.ArgumentTypeError(
-        f"invalid choice: {text!r} (choose from {', '.join(cases.names())}, or your own case "
-        "as module:name)")
+    why = unknown_case(text)
+    if why is not None:
+        raise argparse.ArgumentTypeError(why)
+    return text
 
 
 class _Parser(argparse.ArgumentParser):
@@ -109,10 +109,7 @@ def _options(case: cases.Case, ns: argparse.Namespace) -> dict[str, Any]:
     """The world options given as flags or as ``--option NAME=VALUE``."""
     opts = {o: getattr(ns, f"option_{o}") for o in case.options
             if getattr(ns, f"option_{o}") is not None}
-    for item in ns.option:
-        name, eq, value = item.partition("=")
-        name = name.strip().replace("-", "_")
-        require(eq and name, f"--option takes NAME=VALUE, got {item!r}")
+    for name, value in parse_assignments(ns.option).items():
         spec = case.options.get(name)
         opts[name] = spec.parse(value, f"--option {name}") if spec is not None else value
     return opts
