@@ -31,6 +31,7 @@ from fconcepts.worlds.base import FiniteWorld
 log = logging.getLogger(__name__)
 
 PAPER_CONDITIONS = ("none", "hierarchy")
+TARGET_IDS = ("permuted", "world")
 # the world options of protocols written before the case registry (config.json version 1)
 _OLD_OPTIONS = {"noise": None, "map": None, "rewards": "paper"}
 
@@ -81,6 +82,13 @@ class ProtocolConfig:
         Seed of the shuffled BSAS order (None: ``seed``).
     greedy_episodes : int
         Roll-outs of each run's final greedy policy (argmax of the target's own Q).
+    target_ids : {"permuted", "world"}
+        How the target's ids are numbered (SPEC 1): by a seeded permutation unrelated to the
+        world's state order and the source's ids, or in the case's own order. Every result is
+        invariant under it; the permutation only makes index confusions between the two
+        agents' tables impossible to pass off as transfer.
+    target_id_seed : int or None
+        Seed of that permutation (None: the root seed).
     condition_params : ConditionParams
         The parameters of the conditions.
     """
@@ -104,6 +112,8 @@ class ProtocolConfig:
     source_seed: int | None = None
     order_seed: int | None = None
     greedy_episodes: int = 100
+    target_ids: str = field(default="permuted", metadata={"choices": TARGET_IDS})
+    target_id_seed: int | None = None
     condition_params: ConditionParams = field(default_factory=ConditionParams)
 
     def __post_init__(self) -> None:
@@ -114,6 +124,10 @@ class ProtocolConfig:
                     f"{name} must be an integer >= 1, got {v!r}")
         require(isinstance(self.seed, int | np.integer) and self.seed >= 0,
                 f"seed must be a non-negative integer, got {self.seed!r}")
+        for name in ("source_seed", "order_seed", "target_id_seed"):
+            v = getattr(self, name)
+            require(v is None or (isinstance(v, int | np.integer) and v >= 0),
+                    f"{name} must be a non-negative integer, got {v!r}")
         require(self.source_episodes >= 0, "source_episodes must be >= 0")
         unknown = [c for c in self.conditions if c not in CONDITIONS]
         require(len(self.conditions) >= 1,
@@ -149,7 +163,7 @@ class ProtocolConfig:
     @property
     def seeds(self) -> Seeds:
         """The protocol's random streams (:mod:`fconcepts.seeding`)."""
-        return Seeds(self.seed, self.source_seed, self.order_seed)
+        return Seeds(self.seed, self.source_seed, self.order_seed, self.target_id_seed)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict; the case's world options sit at the top level beside the
@@ -186,8 +200,14 @@ class ProtocolConfig:
 
 
 def make_case(cfg: ProtocolConfig) -> tuple[FiniteWorld, dict[str, Perception]]:
-    """The world and the source and target perceptions of ``cfg.case``."""
-    return cfg.spec.make(**cfg.options)
+    """The world and the source and target perceptions of ``cfg.case``; the target's ids
+    numbered by ``cfg.target_ids`` (SPEC 1: a seeded permutation by default)."""
+    world, perceptions = cfg.spec.make(**cfg.options)
+    if cfg.target_ids == "permuted":
+        target = perceptions["target"]
+        perceptions = {**perceptions,
+                       "target": target.relabelled(ids=cfg.seeds.target_ids(target.n_ids))}
+    return world, perceptions
 
 
 def seeds(cfg: ProtocolConfig) -> tuple[np.random.SeedSequence, list[np.random.SeedSequence]]:

@@ -179,6 +179,20 @@ def _groups(labels: np.ndarray, k: int, values: np.ndarray) -> list[np.ndarray]:
     return np.split(values[idx], cuts)
 
 
+def _presentation(rows: np.ndarray, point_order: Sequence[int], order: str) -> np.ndarray:
+    """Point indices in the order of the state ids ``point_order`` (see ``point_order``)."""
+    require(order == "given", "point_order needs order='given'")
+    where = np.full(int(max(rows.max(), np.max(point_order, initial=0))) + 1, -1, np.int64)
+    where[rows] = np.arange(rows.size)
+    idx = np.asarray(point_order, dtype=np.int64)
+    require(idx.ndim == 1 and bool(np.all(idx >= 0)), "point_order must list state ids >= 0")
+    idx = where[idx]
+    idx = idx[idx >= 0]
+    require(idx.size == rows.size and np.unique(idx).size == rows.size,
+            "point_order must list every point's row exactly once")
+    return idx
+
+
 def _most_compact(children: np.ndarray, mean_u: np.ndarray) -> int:
     """The child with the least mean ``U_FC``; means within 1e-12 of it tie to the lowest id."""
     sub = mean_u[children]
@@ -218,7 +232,8 @@ class Hierarchy:
     def build(cls, points: FunctionalPoints | tuple, thresholds: Sequence[float], *,
               algorithm: str = "bsas", order: str = "given", seed: int | None = None,
               action_values: str = "inherit", concept_uncertainty: str = "spread",
-              skip_unmerged: bool = False, max_clusters: int | None = None) -> Hierarchy:
+              skip_unmerged: bool = False, max_clusters: int | None = None,
+              point_order: Sequence[int] | None = None) -> Hierarchy:
         """Cluster points into levels, one per threshold (SPEC 6).
 
         Parameters
@@ -244,6 +259,11 @@ class Hierarchy:
             level is kept.
         max_clusters : int, optional
             Cluster cap at every level.
+        point_order : sequence of int, optional
+            With ``order="given"``: the point rows (state ids) in the order BSAS takes them at
+            level 1, instead of row order; rows without a point are skipped, and every point's
+            row must appear. The concepts of a source whose ids were renumbered stay the same
+            when it is given its readings' order (the evidence issue's relabelled copies).
 
         Returns
         -------
@@ -257,6 +277,7 @@ class Hierarchy:
                 f"action_values must be one of {', '.join(ACTION_VALUES)}, got {action_values!r}")
         pts = _as_points(points)
         rng = np.random.default_rng(seed) if order == "shuffle" else None
+        first = None if point_order is None else _presentation(pts.rows, point_order, order)
         # The level below, as points: centres, uncertainties, weights, action values.
         q, u, w, av = pts.q, pts.u, pts.weights, pts.q
         point_label = np.arange(pts.n_points, dtype=np.int64)  # point -> concept of level below
@@ -264,6 +285,8 @@ class Hierarchy:
         for j, eps in enumerate(eps_list):
             n = q.shape[0]
             perm = rng.permutation(n).astype(np.int64) if rng is not None else np.arange(n)
+            if first is not None and not levels:
+                perm = first
             labels, cq, cu = cluster_points(q, u, w, perm, eps=eps, algorithm=algorithm,
                                             max_clusters=max_clusters,
                                             concept_uncertainty=concept_uncertainty)
@@ -296,6 +319,7 @@ class Hierarchy:
             "action_values": action_values, "concept_uncertainty": concept_uncertainty,
             "skip_unmerged": bool(skip_unmerged),
             "max_clusters": None if max_clusters is None else int(max_clusters), "delta": DELTA,
+            "point_order": "rows" if point_order is None else "given",
             "n_points": pts.n_points, "n_input_rows": pts.n_input, "n_dropped": pts.n_dropped,
             "point_weights": "unit" if pts.unit_weights else "given",
             "fconcepts_version": __version__,

@@ -25,7 +25,7 @@ from fconcepts.errors import InputError, require
 if TYPE_CHECKING:  # the worlds package imports this module; avoid the cycle at run time
     from fconcepts.worlds.base import FiniteWorld
 
-__all__ = ["AliasingReport", "Perception", "decision_states"]
+__all__ = ["AliasingReport", "Perception", "check_permutation", "decision_states"]
 
 
 @dataclass(frozen=True)
@@ -158,6 +158,37 @@ class Perception:
         rank[np.argsort(first, kind="stable")] = np.arange(first.size)
         return cls(rank[inverse.reshape(-1)], int(first.size), name, rd)
 
+    def relabelled(self, ids: np.ndarray | Sequence[int] | None = None,
+                   states: np.ndarray | Sequence[int] | None = None) -> Perception:
+        """The same sensor with its ids renumbered and/or on a world whose states are renumbered.
+
+        Parameters
+        ----------
+        ids : array_like of shape (n_ids,), optional
+            A permutation of ``0..n_ids-1``: old id ``i`` becomes ``ids[i]``.
+        states : array_like of shape (S,), optional
+            A permutation of the world's states (:meth:`FiniteWorld.relabelled`): old world
+            state ``s`` is new world state ``states[s]``, and keeps its reading and id.
+
+        Returns
+        -------
+        Perception
+            ``new.percept[states[s]] == ids[old.percept[s]]``; the aliasing is unchanged.
+        """
+        pc, rd = self.percept, self.readings
+        if ids is not None:
+            pc = check_permutation(ids, self.n_ids, "ids")[pc]
+        if states is not None:
+            perm = check_permutation(states, self.n_states, "states")
+            moved = np.empty_like(pc)
+            moved[perm] = pc
+            pc = moved
+            if rd is not None:
+                rd_moved = np.empty_like(rd)
+                rd_moved[perm] = rd
+                rd = rd_moved
+        return Perception(pc, self.n_ids, self.name, rd)
+
     # ------------------------------------------------------------------ views
     @property
     def n_states(self) -> int:
@@ -205,6 +236,15 @@ class Perception:
         groups = {int(pid): tuple(int(s) for s in np.sort(sel[order[b:b + c]]))
                   for pid, b, c in zip(uniq, starts, counts, strict=True) if c > 1}
         return AliasingReport(self.name, int(sel.size), int(uniq.size), groups)
+
+
+def check_permutation(perm: np.ndarray | Sequence[int], n: int, name: str) -> np.ndarray:
+    """``perm`` as an int64 array, checked to be a permutation of ``0..n-1``."""
+    p = np.asarray(perm)
+    require(p.shape == (n,) and np.issubdtype(p.dtype, np.integer)
+            and bool(np.array_equal(np.sort(p), np.arange(n))),
+            f"{name} must be a permutation of 0..{n - 1}, got shape {p.shape}")
+    return p.astype(np.int64)
 
 
 def _as_reading_array(readings: np.ndarray | Sequence[Sequence[float] | np.ndarray]) -> np.ndarray:

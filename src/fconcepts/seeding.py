@@ -24,6 +24,8 @@ stream             derivation                                                  f
                                                                                (``shuffle``)
 ``bootstrap``      the raw root seed                                           the reports'
                                                                                resampling
+``target_ids``     ``SeedSequence(target_id_seed or seed,                      the target's id
+                   spawn_key=(named_key("target-ids"),))``                     permutation
 ``named(k, n)``    run k's sequence with ``named_key(n)`` appended to its key  any new stream
 =================  ==========================================================  ================
 
@@ -62,6 +64,7 @@ class Seeds:
     seed: int
     source_seed: int | None = None
     order_seed: int | None = None
+    target_id_seed: int | None = None
 
     def source(self) -> np.random.SeedSequence:
         """The source's learner."""
@@ -84,6 +87,12 @@ class Seeds:
     def order(self) -> int:
         """The shuffled BSAS order."""
         return self.seed if self.order_seed is None else self.order_seed
+
+    def target_ids(self, n: int) -> np.ndarray:
+        """The permutation that numbers the target's ids (SPEC 1): old id ``i`` -> ``perm[i]``."""
+        root = self.seed if self.target_id_seed is None else self.target_id_seed
+        seq = np.random.SeedSequence(root, spawn_key=(named_key("target-ids"),))
+        return np.random.default_rng(seq).permutation(int(n)).astype(np.int64)
 
     def bootstrap(self) -> int:
         """The reports' bootstrap resampling."""

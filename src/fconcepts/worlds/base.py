@@ -180,6 +180,26 @@ class FiniteWorld:
 
         return world_from_gymnasium(env, name=name, n_resets=n_resets, seed=seed)
 
+    def relabelled(self, states: np.ndarray | Sequence[int]) -> FiniteWorld:
+        """The same world with its states renumbered: old state ``s`` is ``states[s]``.
+
+        Every ``(s, a)`` keeps its outcome list in its order, so one uniform number draws the
+        same outcome; only the start draw (over the renumbered start distribution) differs.
+        Perceptions follow with :meth:`fconcepts.perception.Perception.relabelled`.
+        """
+        from fconcepts.perception import check_permutation
+
+        perm = check_permutation(states, self.n_states, "states")
+        m = self.n_actions
+        inv = np.argsort(perm)  # new state -> old state
+        counts = np.diff(self.offsets).reshape(self.n_states, m)
+        lo = self.offsets[:-1].reshape(self.n_states, m)
+        take = np.concatenate([np.arange(lo[s, a], lo[s, a] + counts[s, a])
+                               for s in inv for a in range(m)])
+        offsets = np.concatenate([[0], np.cumsum(counts[inv].reshape(-1))])
+        return FiniteWorld(self.n_states, m, offsets, self.prob[take], perm[self.next_state[take]],
+                           self.reward[take], self.terminal[take], self.start[inv], self.name)
+
     # ------------------------------------------------------------------ views
     @property
     def n_outcomes(self) -> int:
