@@ -272,7 +272,8 @@ def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path
                 "advised_optimal": np.zeros((runs, episodes), np.int64)}
 
     cfg = SimpleNamespace(case=f"{mod}:case", runs=runs, episodes=episodes, seed=3,
-                          source_episodes=50, learner=LearnerConfig(), options={"n": 5})
+                          source_episodes=50, learner=LearnerConfig(), options={"n": 5},
+                          seeds_line=lambda: "development seeds (root seed 3)")
     result = SimpleNamespace(config=cfg, source=source, folder=tmp_path, seconds=1.0,
                              optimal=None, data={"none": condition(0.0),
                                                  "hierarchy": condition(1.0)})

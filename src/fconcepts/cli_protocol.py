@@ -102,7 +102,8 @@ def _flag_spec(name: str, hint: Any, choices: tuple | None = None) -> dict[str, 
     if typing.get_origin(hint) is tuple:
         return {"type": _tuple(args[0], flag), "metavar": "A,B,..."}
     if hint is int:  # counts are at least 1 (the convention of every config); seeds: checked
-        return {"type": _number(int, flag, None if name.endswith("seed") else 1)}  # by it
+        seedlike = name.endswith("seed") or name == "evaluation"
+        return {"type": _number(int, flag, None if seedlike else 1)}  # by it
     if hint is float:
         return {"type": _number(float, flag)}
     return {"type": str}

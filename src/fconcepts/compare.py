@@ -103,9 +103,11 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
     cfg = result.config
     lines = [
         f"# {cfg.spec.name}: conditions compared", "",
-        f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition, root seed {cfg.seed}."
+        f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition; {cfg.seeds_line()}."
         " Each cell: value [bootstrap 95 % CI over runs] (p-value against `none`; for "
         "advice_quality against `shuffled`).", "",
+        *[f"- Chosen by looking at results: {c}." for c in cfg.chosen_lines()],
+        *([""] if cfg.chosen_lines() else []),
         *metric_table(rows, conditions), "",
         "- jumpstart: mean return over episodes 1-10 minus `none`'s, run by run; asymptotic: "
         "mean return of the last 50 episodes; total_reward: mean summed return (area under "

@@ -39,8 +39,8 @@ class ConditionParams:
     localisation_eps : float
         localisation: share of the prior mixed into every prediction of the filter.
     localisation_c0 : float
-        localisation: pseudo-count of the emission estimate (chosen on root seed 0 among
-        10, 100, 1000, 10000; docs/identification.md).
+        localisation: pseudo-count of the emission estimate (chosen on development root
+        seed 0 among 1, 30, 300, 1000, 3000 and 1e6; docs/identification.md).
     localisation_kappa : float
         localisation: tempering exponent of the emission.
     short_advice : int
@@ -310,3 +310,15 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
               "of the true state (diagnostic)", True, _oracle_query),
     *IDENTIFICATION,
 )}
+
+#: The condition parameters chosen by looking at results, the conditions that use them and
+#: the seeds they were chosen on (SPEC 10; docs/identification.md). The reports print them.
+CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
+    "localisation_c0": (
+        tuple(c for c in CONDITIONS if c.startswith("localisation")) + ("posterior-sampling",
+                                                                        "model-matching"),
+        "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
+    "short_advice": (("localisation-short",),
+                     "development root seed 0 (200 runs) among 5, 8, 10 and H"),
+}
+

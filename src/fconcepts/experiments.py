@@ -18,7 +18,7 @@ import numpy as np
 from fconcepts import cases, seeding
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
-from fconcepts.conditions import CONDITIONS, CaseContext, ConditionParams
+from fconcepts.conditions import CHOSEN, CONDITIONS, CaseContext, ConditionParams
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds
@@ -89,6 +89,10 @@ class ProtocolConfig:
         agents' tables impossible to pass off as transfer.
     target_id_seed : int or None
         Seed of that permutation (None: the root seed).
+    evaluation : int or None
+        Run the evaluation protocol ``K`` (SPEC 10): root and source seeds from the range
+        reserved for evaluation (:func:`fconcepts.seeding.evaluation`), never used by
+        development. None: development, whose seeds must lie below that range.
     condition_params : ConditionParams
         The parameters of the conditions.
     """
@@ -114,6 +118,7 @@ class ProtocolConfig:
     greedy_episodes: int = 100
     target_ids: str = field(default="permuted", metadata={"choices": TARGET_IDS})
     target_id_seed: int | None = None
+    evaluation: int | None = None
     condition_params: ConditionParams = field(default_factory=ConditionParams)
 
     def __post_init__(self) -> None:
@@ -128,6 +133,7 @@ class ProtocolConfig:
             v = getattr(self, name)
             require(v is None or (isinstance(v, int | np.integer) and v >= 0),
                     f"{name} must be a non-negative integer, got {v!r}")
+        self._check_seed_ranges()
         require(self.source_episodes >= 0, "source_episodes must be >= 0")
         unknown = [c for c in self.conditions if c not in CONDITIONS]
         require(len(self.conditions) >= 1,
@@ -154,6 +160,49 @@ class ProtocolConfig:
         require(not clash, f"case {spec.name!r}: option(s) {clash} clash with protocol "
                            "parameters of the same name; rename them in the case")
         object.__setattr__(self, "options", spec.resolve(self.options))
+
+    def _check_seed_ranges(self) -> None:
+        """Development seeds below the reserved range; evaluation seeds from it (SPEC 10)."""
+        dev = seeding.DEVELOPMENT
+        if self.evaluation is None:
+            for name in ("seed", "source_seed", "order_seed", "target_id_seed"):
+                v = getattr(self, name)
+                require(v is None or v in dev,
+                        f"{name} {v} lies in the range reserved for the evaluation protocol "
+                        f"(>= {dev.stop}), which development never uses: choose a seed below "
+                        f"{dev.stop}, or run the evaluation protocol with --evaluation K")
+            return
+        root, source = seeding.evaluation(self.evaluation)
+        require(self.seed in (0, root),
+                f"--evaluation {self.evaluation} sets the root seed ({root}); do not give "
+                f"--seed {self.seed} with it")
+        require(self.source_seed is None or seeding.is_evaluation_source(self.source_seed),
+                f"--evaluation {self.evaluation}: source seed {self.source_seed} is not an "
+                f"evaluation source seed ({seeding.EVALUATION_BASE} + 2 K + 1); leave "
+                "--source-seed out to use this evaluation's own source")
+        object.__setattr__(self, "seed", root)
+        if self.source_seed is None:
+            object.__setattr__(self, "source_seed", source)
+
+    def seeds_line(self) -> str:
+        """Which seeds the results come from, for the reports (SPEC 10)."""
+        src = "spawned from the root" if self.source_seed is None else str(self.source_seed)
+        if self.evaluation is None:
+            return (f"development seeds (root seed {self.seed}, source seed {src}; "
+                    f"development range 0..{seeding.DEVELOPMENT.stop - 1})")
+        return (f"evaluation protocol {self.evaluation} (root seed {self.seed}, source seed "
+                f"{src}; from the range reserved for evaluation, SPEC 10)")
+
+    def chosen_lines(self) -> list[str]:
+        """For the reports: the parameters of this protocol's conditions that were chosen by
+        looking at results, and on what (SPEC 10)."""
+        out = []
+        for param, (conds, how) in CHOSEN.items():
+            used = [c for c in self.conditions if c in conds]
+            if used:
+                out.append(f"`{param}` = {getattr(self.condition_params, param)!r} "
+                           f"(used by {', '.join(used)}): chosen on {how}")
+        return out
 
     @property
     def spec(self) -> cases.Case:

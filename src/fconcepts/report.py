@@ -159,7 +159,7 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     lines = [
         f"# {case.name}: reproduction of Mousavi et al. (2015)", "",
         f"{cfg.runs} runs x {cfg.episodes} episodes per condition ({', '.join(conditions)}), "
-        f"root seed {cfg.seed}; wall time {result.seconds:.1f} s. Parameters: `config.json`.",
+        f"{cfg.seeds_line()}; wall time {result.seconds:.1f} s. Parameters: `config.json`.",
         "",
         "## Source agent", "",
         f"- Learned {cfg.source_episodes} episodes ({src.n_cut} cut at "

@@ -29,6 +29,13 @@ stream             derivation                                                  f
 ``named(k, n)``    run k's sequence with ``named_key(n)`` appended to its key  any new stream
 =================  ==========================================================  ================
 
+Development and evaluation seeds (SPEC 10): every seed a development run names (root, source,
+BSAS order, target ids) lies in :data:`DEVELOPMENT`, ``0 .. 10**9 - 1``, which holds the
+default seed 0 and every seed any choice of a parameter was made on. The evaluation protocol
+(``--evaluation K``; :func:`evaluation`) takes its seeds from the reserved range above it, which
+development never uses: evaluation ``K``'s root seed is ``10**9 + 2 K`` and its source seed
+``10**9 + 2 K + 1``, so no evaluation source is ever the source (or a run) of any root seed.
+
 Today's streams keep the derivations they had before this module existed, so no number moved
 when it was introduced; a new stream takes :func:`named` (a spawn key made from its name), so
 that it never collides with another. The learner's kernel turns a ``SeedSequence`` into its
@@ -46,6 +53,30 @@ SeedLike = int | np.random.SeedSequence | None
 
 _GREEDY_KEY = 0x67726479  # "grdy": the final greedy roll-outs of a run
 _SHUFFLED_KEY = 1  # the shuffled control's permutation
+
+#: Seeds of development: every value any choice was made on (SPEC 10).
+DEVELOPMENT = range(0, 10**9)
+#: The first seed of the range reserved for the evaluation protocol.
+EVALUATION_BASE = 10**9
+#: The evaluation indices ``K`` of ``--evaluation K``.
+EVALUATION_INDICES = range(0, 10**8)
+
+
+def evaluation(k: int) -> tuple[int, int]:
+    """Evaluation ``k``'s root seed and source seed, from the reserved range (SPEC 10)."""
+    if k not in EVALUATION_INDICES:
+        from fconcepts.errors import InputError
+
+        raise InputError(f"evaluation index must lie in 0..{EVALUATION_INDICES.stop - 1}, "
+                         f"got {k!r}")
+    return EVALUATION_BASE + 2 * int(k), EVALUATION_BASE + 2 * int(k) + 1
+
+
+def is_evaluation_source(seed: int) -> bool:
+    """Whether ``seed`` is the source seed of some evaluation index."""
+    return seed >= EVALUATION_BASE and (seed - EVALUATION_BASE) % 2 == 1 and \
+        (seed - EVALUATION_BASE) // 2 in EVALUATION_INDICES
+
 
 def _extend(seq: np.random.SeedSequence, key: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, key))

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fconcepts import seeding
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.io import atomic_write_text
 from fconcepts.learning import LearnerConfig
@@ -63,9 +64,17 @@ def variants(base: ProtocolConfig) -> list[Variant]:
     for f in (0.1, 0.5):
         out.append(Variant("source_episodes", f"x {f:g}",
                            replace(b, source_episodes=max(1, int(b.source_episodes * f)))))
-    out += [Variant("source_seed", f"source seed {k}", replace(b, source_seed=1000 + k))
-            for k in range(1, N_SOURCES + 1)]
+    out += [Variant("source_seed", f"source seed {seed}", replace(b, source_seed=seed))
+            for seed in _other_sources(b)]
     return out
+
+
+def _other_sources(b: ProtocolConfig) -> list[int]:
+    """The source seeds of the ``source_seed`` group: 1001.. in development, the sources of
+    the next evaluation indices under the evaluation protocol (SPEC 10)."""
+    if b.evaluation is None:
+        return [1000 + k for k in range(1, N_SOURCES + 1)]
+    return [seeding.evaluation(b.evaluation + k)[1] for k in range(1, N_SOURCES + 1)]
 
 
 @dataclass(frozen=True)
