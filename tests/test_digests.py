@@ -1,5 +1,5 @@
-"""Every number unchanged: ``fconcepts compare all --runs 20`` with every default condition
-reproduces, bit for bit, the digests stored before the redesign (``tests/digests.py``).
+"""Every number unchanged: ``fconcepts compare all --runs 20`` with every condition of the
+redesign reproduces, bit for bit, the digests stored before the redesign (``tests/digests.py``).
 
 The stored file ``tests/data/digests_compare.json`` was written by the code as it stood before
 the redesign issue; a refactoring that moves any number of any per-run array, of the source's
@@ -20,8 +20,11 @@ STORED = Path(__file__).with_name("data") / "digests_compare.json"
 @pytest.fixture(scope="module")
 def compare_all(tmp_path_factory):
     out = tmp_path_factory.mktemp("digests")
+    # the conditions stored (those of the redesign); conditions added since are tested apart
+    stored = json.loads(STORED.read_text())["gridworld"]["runs"]
+    conditions = sorted({k.split("/")[0] for k in stored})
     assert main(["compare", "all", "--runs", "20", "--jobs", "2", "--no-figures",
-                 "--out", str(out)]) == 0
+                 "--conditions", ",".join(conditions), "--out", str(out)]) == 0
     return out
 
 

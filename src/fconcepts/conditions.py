@@ -237,12 +237,18 @@ def _reward_signature(ctx, seed, handover="off"):
 
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
-                  gate=0.0):
-    key = f"localisation-{sample}-{gate}"
+                  gate=0.0, true_state=False):
+    key = f"localisation-{sample}-{gate}-{true_state}"
     pr = ctx.params
-    loc = _cached(ctx, key, lambda: ident.localisation(
-        _model(ctx), ctx.source_Q, eps=pr.localisation_eps, c0=pr.localisation_c0,
-        kappa=pr.localisation_kappa, sample=sample, gate=gate))
+
+    def make():
+        loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
+                                 c0=pr.localisation_c0, kappa=pr.localisation_kappa,
+                                 sample=sample, gate=gate)
+        # oracle-state: the same advice with the true source state (known mapping)
+        return ident.oracle_state(loc, ctx.source_percept) if true_state else loc
+
+    loc = _cached(ctx, key, make)
     p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
                        handover=handover, advise_visits=advise_visits, fade=fade)
     return RunSetup(_unit_top(ctx), p)
@@ -308,6 +314,14 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
               _pi_reuse),
     Condition("oracle-query", "the paper's method, concepts looked up with the source's point "
               "of the true state (diagnostic)", True, _oracle_query),
+    Condition("oracle-state", "localisation's own advice (schedule, units) with the true "
+              "source state in place of the posterior: the source's Q of the true state while "
+              "M < H (known mapping, diagnostic: the identification gap, like for like)", True,
+              lambda ctx, seed: _localisation(ctx, seed, true_state=True)),
+    Condition("oracle-state-short", "localisation-short's advice with the true source state "
+              "(known mapping, diagnostic)", True,
+              lambda ctx, seed: _localisation(ctx, seed, advise_visits=ctx.params.short_advice,
+                                              true_state=True)),
     *IDENTIFICATION,
 )}
 
@@ -318,7 +332,7 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
         tuple(c for c in CONDITIONS if c.startswith("localisation")) + ("posterior-sampling",
                                                                         "model-matching"),
         "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
-    "short_advice": (("localisation-short",),
+    "short_advice": (("localisation-short", "oracle-state-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),
 }
 

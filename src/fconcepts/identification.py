@@ -22,7 +22,7 @@ methods and their results.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -188,6 +188,7 @@ class Identification:
     prior: np.ndarray | None = None
     sample: bool = False
     gate: float = 0.0
+    truth: np.ndarray | None = None  # oracle-state only: source id per world state
 
     def kernel_bundle(self, n_actions: int) -> kb.IdentInputs:
         """The kernel's :class:`~fconcepts._kernels.bundles.IdentInputs`: the mode, every
@@ -208,7 +209,9 @@ class Identification:
             loc = (i1, e1, i0, e1, e1, i1, i0, e1, e2, e1)
         return kb.IdentInputs(int(self.mode), float(self.eps), float(self.c0),
                               float(self.kappa), float(self.noise_var), bool(self.sample),
-                              float(self.gate), int(self.sig_level), *sig, *loc)
+                              float(self.gate), int(self.sig_level), *sig, *loc,
+                              np.zeros(0, np.int64) if self.truth is None
+                              else f(self.truth, dtype=np.int64))
 
     def start_state(self, n_ids: int, n_actions: int) -> kb.IdentState:
         """A fresh identification state for one target run with ``n_ids`` ids: zero reward
@@ -265,6 +268,19 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
                           model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
                           gate=float(gate))
+
+
+def oracle_state(base: Identification, source_percept: np.ndarray) -> Identification:
+    """oracle-state (known mapping, diagnostic only): ``base`` (a localisation) with the
+    belief replaced, at every step, by the point mass on the source's id of the true world
+    state (``source_percept[s_w]``). The advice, its schedule, hand-over, gate and units stay
+    ``base``'s, so that the gap between the two measures the identification alone."""
+    require(base.mode == IDENT_LOCALISE, "oracle_state needs a localisation identification")
+    truth = np.ascontiguousarray(source_percept, dtype=np.int64)
+    require(truth.ndim == 1 and truth.size >= 1 and int(truth.min()) >= 0
+            and int(truth.max()) < base.model.n_states,
+            "source_percept must map every world state to a source id of the model")
+    return replace(base, truth=truth)
 
 
 def abstract_model(hierarchy, model: SourceModel, level: int = 1) -> tuple[SourceModel,

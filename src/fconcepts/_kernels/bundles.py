@@ -144,6 +144,9 @@ class IdentInputs(NamedTuple):
     cls_p: np.ndarray  # float64
     src_q: np.ndarray  # (X, m) the source's Q over its own ids
     prior: np.ndarray  # (X,) prior over the source's ids
+    # oracle-state (known mapping, a diagnostic; the evidence issue): the source's id of every
+    # world state, so that the belief is the true state's point mass; empty: the filter
+    truth: np.ndarray  # (S_w,) int64
 
 
 class IdentState(NamedTuple):
@@ -203,7 +206,7 @@ def no_identification(n_actions: int) -> IdentInputs:
     e1, e2 = np.zeros(0), np.zeros((0, n_actions))
     i0, i1 = np.zeros(0, np.int64), np.zeros(1, np.int64)
     return IdentInputs(IDENT_NONE, 0.0, 1.0, 1.0, 1.0, False, 0.0, 1, e2, e2, e1,
-                       i1, e1, i0, e1, e1, i1, i0, e1, e2, e1)
+                       i1, e1, i0, e1, e1, i1, i0, e1, e2, e1, i0)
 
 
 def no_identification_state() -> IdentState:

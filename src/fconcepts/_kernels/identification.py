@@ -54,6 +54,14 @@ def _emit_and_record(s, pred, prior, counts, tot, c0, kappa, filt):
 
 
 @nb.njit(cache=True, _nrt=False)
+def point_belief(filt, x):
+    """``filt`` = the point mass on source state ``x`` (oracle-state's belief)."""
+    for i in range(filt.shape[0]):
+        filt[i] = 0.0
+    filt[x] = 1.0
+
+
+@nb.njit(cache=True, _nrt=False)
 def filter_start(s, ident, state, filt):
     """The filter at an episode's first state ``s``: ``prior * E[:, s]^kappa``, normalised
     (the soft counts ``state.belief`` and ``state.belief_tot`` of ``s`` are updated)."""

@@ -27,6 +27,7 @@ from fconcepts._kernels.identification import (
     belief_values,
     filter_start,
     filter_step,
+    point_belief,
 )
 from fconcepts._kernels.rng import uniform
 from fconcepts._kernels.world import reset, sense, state_size, step
@@ -136,6 +137,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     reuse_on = reuse_policy.shape[0] > 0
     count_outcomes = outcome_counts.shape[0] > 0
     localise = ident.mode == IDENT_LOCALISE
+    truth = ident.truth  # oracle-state: the true source state instead of the filter
+    oracle = truth.shape[0] > 0
     signature = ident.mode == IDENT_SIGNATURE
     lookup = ident.mode == IDENT_NONE
     handover = advice.handover
@@ -157,7 +160,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
         s_w = reset(world, xs, rng_state)
         s = sense(sensor, s_w, xs)
         if localise:
-            filter_start(s, ident, state, filt)
+            if oracle:
+                point_belief(filt, truth[s_w])
+            else:
+                filter_start(s, ident, state, filt)
         ret = 0.0
         steps = 0
         advised = 0
@@ -233,7 +239,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
             if handover != HANDOVER_OFF and M < h_adv and n == h_adv:  # the advice of s ends
                 hand_over(s, s_w, tables, advice, ident, state, scratch)
             if localise and not done:
-                filter_step(filt, a, r, s2, m, ident, state, pred)
+                if oracle:
+                    point_belief(filt, truth[s2_w])
+                else:
+                    filter_step(filt, a, r, s2, m, ident, state, pred)
             ret += r
             steps += 1
             psi *= upsilon
