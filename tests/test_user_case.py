@@ -1,7 +1,8 @@
 """A new world is its own module plus one registration: a small case defined here runs with
 ``reproduce`` and ``compare`` end to end, registered in-process and as ``module:name``; and
 the results of earlier versions: an old config.json reruns with ``--from``, an old folder
-resumes, a folder of another layout is refused with a clear message and left untouched."""
+(no provenance) and a folder of another layout are refused with a clear message and left
+untouched."""
 
 import json
 import shutil
@@ -136,23 +137,37 @@ def test_a_case_that_is_not_found_is_a_clear_error(name, words, capsys, tmp_path
     assert not list(tmp_path.rglob("*.npz"))
 
 
-def test_an_old_config_reruns_and_its_folder_resumes(tmp_path):
+def test_an_old_config_reruns_and_its_folder_is_refused(tmp_path, capsys):
     """A config.json of the version before the registry (world options of every case at the
-    top level) reruns with --from, and a folder stamped by it resumes without recomputing."""
+    top level) reruns with --from; a folder stamped by it (layout 1, no provenance) cannot be
+    checked against this code, so it is refused, untouched, and --overwrite recomputes it."""
     old = DATA / "config_v1_taxi.json"
-    assert main(["reproduce", "--from", str(old), "--no-figures", "--jobs", "1",
-                 "--out", str(tmp_path)]) == 0
+    args = ["reproduce", "--from", str(old), "--no-figures", "--jobs", "1",
+            "--out", str(tmp_path)]
+    assert main(args) == 0
     folder = tmp_path / "taxi"
     new = json.loads((folder / "config.json").read_text())["protocol"]
     old_protocol = json.loads(old.read_text())["protocol"]
     assert ProtocolConfig.from_dict(old_protocol).to_dict() == new
     assert new["noise"] == 0.1 and new["rewards"] == "paper" and "map" not in new
-    # the folder as the old version left it: its config.json, the run files
+    fresh = _results(folder)
+    # the folder as the old version left it: its config.json, run files without a stamp
     shutil.copy(old, folder / "config.json")
-    stamps = {p.name: p.stat().st_mtime_ns for p in (folder / "runs").iterdir()}
-    assert main(["reproduce", "--from", str(old), "--no-figures", "--jobs", "1",
-                 "--out", str(tmp_path)]) == 0
-    assert {p.name: p.stat().st_mtime_ns for p in (folder / "runs").iterdir()} == stamps
+    for p in (folder / "runs").glob("run_*.npz"):
+        with np.load(p) as z:
+            arrays = {k: z[k] for k in z.files if k != "config_json"}
+        np.savez(p, **arrays)
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "earlier fconcepts (layout 1)" in err[0] and \
+        "--overwrite" in err[0] and "another --out" in err[0], err
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    assert main([*args, "--overwrite"]) == 0
+    assert json.loads((folder / "config.json").read_text())["layout"] == 2
+    again = _results(folder)
+    assert all(np.array_equal(fresh[k], again[k]) for k in fresh if k != "config_json")
 
 
 def test_a_folder_of_another_layout_is_refused_and_untouched(tmp_path, capsys):
@@ -160,12 +175,12 @@ def test_a_folder_of_another_layout_is_refused_and_untouched(tmp_path, capsys):
     assert main(args) == 0
     folder = tmp_path / "gridworld"
     doc = json.loads((folder / "config.json").read_text())
-    assert doc["layout"] == 1
-    doc["layout"] = 2
+    assert doc["layout"] == 2
+    doc["layout"] = 3
     (folder / "config.json").write_text(json.dumps(doc))
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
     capsys.readouterr()
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert "holds results in layout 2" in err and "--overwrite" in err
+    assert "holds results in layout 3" in err and "--overwrite" in err
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before

@@ -1,10 +1,16 @@
 """``fconcepts reproduce``: the paper's protocol for one case study, end to end, into a folder.
 
 Outputs in ``DIR/<case>/``: ``config.json`` (every parameter, the seed, package and dependency
-versions), ``source.npz`` (the source's tables), ``hierarchy.json`` (its concepts, the engine's
-format), ``runs/`` (one file per finished run, for resuming), ``results.npz`` (per-run episode
-returns, lengths, cut flags and advised steps of every condition, shape (runs, episodes)),
-``curves.csv`` (run-mean curves with 95 % bands), the figures, and ``report.md``.
+versions, and the provenance record: digests of the code and of the input files' contents,
+:mod:`fconcepts.provenance`), ``source.npz`` (the source's tables), ``hierarchy.json`` (its
+concepts, the engine's format), ``runs/`` (one file per finished run, for resuming),
+``results.npz`` (per-run episode returns, lengths, cut flags and advised steps of every
+condition, shape (runs, episodes)), ``curves.csv`` (run-mean curves with 95 % bands), the
+figures, and ``report.md``.
+
+A folder that holds results is resumed only by the same protocol, produced by the same code,
+versions and input files; anything else is refused with one line saying what differs, unless
+``--overwrite`` (which recomputes).
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from typing import TextIO
 
 import numpy as np
 
-from fconcepts import cases
+from fconcepts import cases, provenance
 from fconcepts._version import __version__
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import (
@@ -37,13 +43,15 @@ from fconcepts.experiments import (
 )
 from fconcepts.io import atomic_savez, atomic_write_json, atomic_write_text
 from fconcepts.metrics import mean_band
-from fconcepts.runner import Executor, RunStore
+from fconcepts.runner import Executor, RunStore, stale_message
 
 log = logging.getLogger(__name__)
 
 #: The layout of a result folder (config.json, source.npz, hierarchy.json, runs/run_k.npz,
-#: results.npz); a folder of another layout is refused, never half-read.
-LAYOUT = 1
+#: results.npz); a folder of another layout is refused, never half-read. Layout 2: config.json
+#: and every run file carry the provenance record (:mod:`fconcepts.provenance`); a folder of
+#: layout 1 cannot be checked against the code, so it is refused too.
+LAYOUT = 2
 
 _DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium", "matplotlib")
 
@@ -85,8 +93,38 @@ def _clear_results(folder: Path) -> None:
             p.unlink()
 
 
-def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
-    """Create ``folder`` and its config; refuse one holding results of other parameters."""
+def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> dict:
+    """Create ``folder`` and its config; refuse one holding results of other parameters, or
+    produced by other code, versions or input files (:mod:`fconcepts.provenance`), unless
+    ``overwrite``, which removes them. Returns the provenance record of ``cfg``."""
+    _check_writable(folder)
+    record = provenance.record(cfg)  # reads the input files: a missing one fails here
+    if _holds_results(folder):  # only results are protected, not a config alone
+        why = _why_not_resumable(folder, cfg, record)
+        if why is not None:
+            if not overwrite:
+                raise InputError(why)
+            _clear_results(folder)
+        stale = RunStore(folder, run_stamp(cfg, record)).stale()
+        if stale and not overwrite:
+            p, why = stale[0]
+            more = f" (and {len(stale) - 1} more run files)" if len(stale) > 1 else ""
+            raise InputError(stale_message(f"run file {p}{more}", why))
+        for p, _ in stale:
+            p.unlink()
+    doc = {"format": "fconcepts.reproduce", "version": 1, "layout": LAYOUT,
+           "protocol": cfg.to_dict(), "provenance": record, "versions": versions(),
+           "command": " ".join(sys.argv)}
+    atomic_write_json(folder / "config.json", doc)
+    return record
+
+
+def run_stamp(cfg: ProtocolConfig, record: dict) -> dict:
+    """What every run file of ``cfg`` carries: its protocol and provenance record."""
+    return {"protocol": cfg.to_dict(), "provenance": record}
+
+
+def _check_writable(folder: Path) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         probe = folder / f".write-test.{os.getpid()}"
@@ -95,40 +133,45 @@ def prepare_folder(folder: Path, cfg: ProtocolConfig, overwrite: bool) -> None:
     except OSError as exc:
         raise InputError(f"output directory {folder} is not writable ({exc.strerror}); "
                          "choose another with --out") from exc
+
+
+def _why_not_resumable(folder: Path, cfg: ProtocolConfig, record: dict) -> str | None:
+    """Why the results in ``folder`` cannot be resumed by ``cfg`` (one line saying what
+    differs and how to go on), or None when its config.json is that of ``cfg``, produced by
+    this code and these versions from inputs of the same contents."""
     path = folder / "config.json"
-    if _holds_results(folder):  # only results are protected, not a config alone
-        layout = None
-        try:
-            doc = json.loads(path.read_text())
-            layout = doc.get("layout", 1)  # config.json files before layouts were stamped: 1
-            old = _normalised(doc["protocol"])
-        except FileNotFoundError as exc:
-            if not overwrite:
-                raise InputError(f"{folder} holds results but no config.json; pass --overwrite "
-                                 "to replace them, or choose another --out") from exc
-            old = None
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            if not overwrite:
-                raise InputError(f"{path} is unreadable ({exc}); pass --overwrite to replace "
-                                 "the folder's results") from exc
-            old = None
-        if layout not in (None, LAYOUT) and not overwrite:
-            raise InputError(f"{folder} holds results in layout {layout} of another fconcepts "
-                             f"version (this one reads layout {LAYOUT}); they cannot be "
-                             "resumed: pass --overwrite to replace them, or choose another "
-                             "--out")
-        if old != cfg.to_dict():
-            if not overwrite:
-                changed = sorted(k for k in cfg.to_dict() if not old or old.get(k) !=
-                                 cfg.to_dict()[k])
-                raise InputError(
-                    f"{folder} holds results of other parameters (differing: "
-                    f"{', '.join(changed)}); pass --overwrite to replace them, or choose "
-                    "another --out")
-            _clear_results(folder)
-    doc = {"format": "fconcepts.reproduce", "version": 1, "layout": LAYOUT,
-           "protocol": cfg.to_dict(), "versions": versions(), "command": " ".join(sys.argv)}
-    atomic_write_json(path, doc)
+    try:
+        doc = json.loads(path.read_text())
+        layout = doc.get("layout", 1)  # config.json files before layouts were stamped: 1
+        old = _normalised(doc["protocol"])
+    except FileNotFoundError:
+        return (f"{folder} holds results but no config.json; pass --overwrite to replace them, "
+                "or choose another --out")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
+        return f"{path} is unreadable ({exc}); pass --overwrite to replace the folder's results"
+    if layout == 1:
+        return (f"{folder} holds results of an earlier fconcepts (layout 1), which did not "
+                "record the code and input files that produced them, so they cannot be "
+                "checked against this code: rerun with --overwrite to recompute them, or "
+                "choose another --out")
+    if layout != LAYOUT:
+        return (f"{folder} holds results in layout {layout} of another fconcepts version "
+                f"(this one reads layout {LAYOUT}); they cannot be resumed: pass --overwrite to "
+                "replace them, or choose another --out")
+    if old != cfg.to_dict():
+        changed = sorted(k for k in cfg.to_dict() if not isinstance(old, dict)
+                         or old.get(k) != cfg.to_dict()[k])
+        return (f"{folder} holds results of other parameters (differing: {', '.join(changed)});"
+                " pass --overwrite to replace them, or choose another --out")
+    stored = doc.get("provenance")
+    if not isinstance(stored, dict):
+        return stale_message(f"{path}", "records no provenance (the code and input files that "
+                                        "produced the results)")
+    diffs = provenance.differences(stored, record)
+    if diffs:
+        return stale_message(f"results in {folder}",
+                             f"were produced with {provenance.phrase(diffs)}")
+    return None
 
 
 def _normalised(protocol: dict) -> dict:
@@ -151,15 +194,17 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     if warning:
         log.warning("%s: %s", cfg.spec.name, warning)
     folder = Path(out) / cfg.spec.name
-    prepare_folder(folder, cfg, overwrite)
+    record = prepare_folder(folder, cfg, overwrite)
     source = train_source(cfg, world, perceptions)
-    # every array file carries the parameters and versions that produced it
+    # every array file carries the parameters, versions and provenance that produced it
     stamp = {"config_json": np.array(json.dumps({"protocol": cfg.to_dict(),
-                                                 "versions": versions()}))}
+                                                 "versions": versions(),
+                                                 "provenance": record}))}
     atomic_savez(folder / "source.npz", {"Q": source.Q, "U": source.U, "C": source.C,
                                          "returns": source.returns, **stamp})
     save_hierarchy(source.hierarchy, folder / "hierarchy.json",
-                   metadata={"case": cfg.spec.name, "protocol": cfg.to_dict()})
+                   metadata={"case": cfg.spec.name, "protocol": cfg.to_dict(),
+                             "provenance": record})
     ctx = case_context(cfg, world, perceptions, source)
     run_seeds = cfg.seeds.runs(cfg.runs)
     optimal = optimal_actions(world, cfg.learner.gamma) if cfg.learner.gamma < 1 else None
@@ -168,8 +213,9 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
         return lambda k, conditions: run_one(cfg, ctx, run_seeds[k], optimal, conditions)
 
     keys = [f"{c}/{f}" for c in cfg.conditions for f in RUN_FIELDS]
-    runs = Executor(jobs, stream=stream).run(make_run, cfg.runs, RunStore(folder), keys,
-                                             cfg.conditions, label=cfg.spec.name)
+    store = RunStore(folder, run_stamp(cfg, record))
+    runs = Executor(jobs, stream=stream).run(make_run, cfg.runs, store, keys, cfg.conditions,
+                                             label=cfg.spec.name)
     data = {c: {f: np.stack([runs[k][f"{c}/{f}"] for k in range(cfg.runs)]) for f in RUN_FIELDS}
             for c in cfg.conditions}
     atomic_savez(folder / "results.npz",

@@ -6,7 +6,9 @@ Each finished run k is written atomically (temporary file, then rename) to
 An interrupted invocation (Ctrl-C, SIGTERM, kill -9) leaves only complete files behind, and
 the next invocation with the same parameters computes only the missing runs. Because run k
 draws its seed from the root seed alone, the results are identical whatever the number of jobs
-and whatever was resumed.
+and whatever was resumed. Each run file carries the stamp of what produced it (the protocol and
+the provenance record of :mod:`fconcepts.provenance`), so that a run file of other parameters,
+code, versions or input files (copied in from elsewhere, say) is refused, never mixed in.
 
 Files are written by :mod:`fconcepts.io` (temporary file, then rename; never named
 ``run_*.npz`` while half-written); the temporary files a dead process left behind are removed
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import json
 import logging
 import os
 import signal
@@ -33,45 +36,95 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from fconcepts.errors import InputError
 from fconcepts.io import atomic_savez, remove_stale_temporaries
+from fconcepts.provenance import stamp_differences
 
 log = logging.getLogger(__name__)
 
 # run k of the given conditions -> its arrays, keyed "<condition>/<field>"
 RunFn = Callable[[int, tuple[str, ...]], dict[str, np.ndarray]]
+#: The entry of a run file that holds its stamp (JSON text): what produced it.
+STAMP = "config_json"
 
 
 class RunStore:
-    """The per-run files of one case's output folder."""
+    """The per-run files of one case's output folder.
 
-    def __init__(self, folder: Path) -> None:
+    With a ``stamp`` (JSON-ready: the protocol and the provenance record that produce the
+    runs, :func:`fconcepts.provenance.stamp_differences`), every run file saved carries it as
+    its entry :data:`STAMP`, and a complete file that carries another stamp, or none, is stale:
+    :meth:`load` refuses it (:class:`~fconcepts.errors.InputError`), :meth:`stale` lists
+    them. A file that does not read back is damaged, not stale: it is recomputed.
+    """
+
+    def __init__(self, folder: Path, stamp: dict[str, Any] | None = None) -> None:
         self.folder = Path(folder) / "runs"
         self.folder.mkdir(parents=True, exist_ok=True)
+        self.stamp = None if stamp is None else json.loads(json.dumps(stamp))  # as stored
 
     def path(self, k: int) -> Path:
         return self.folder / f"run_{k:05d}.npz"
 
+    def why_stale(self, path: Path) -> str | None:
+        """Why the run file ``path`` is not this store's (the predicate of a sentence); None
+        when it is, when the store has no stamp, or when the file does not read back."""
+        if self.stamp is None:
+            return None
+        try:
+            with np.load(path) as z:
+                stored = json.loads(str(z[STAMP])) if STAMP in z.files else None
+        except Exception:  # damaged: load() recomputes it
+            return None
+        return stamp_differences(stored, self.stamp)
+
+    def stale(self) -> list[tuple[Path, str]]:
+        """Every stale run file of the folder, with why (:meth:`why_stale`)."""
+        out = []
+        for p in sorted(self.folder.glob("run_*.npz")):
+            why = self.why_stale(p)
+            if why is not None:
+                out.append((p, why))
+        return out
+
     def load(self, k: int, keys: Iterable[str]) -> dict[str, np.ndarray] | None:
-        """Run k's arrays, or None when absent or unreadable (it is then recomputed)."""
+        """Run k's arrays, or None when absent or unreadable (it is then recomputed).
+
+        Raises
+        ------
+        InputError
+            When the file is complete but stale (:meth:`why_stale`).
+        """
         p = self.path(k)
         if not p.exists():
             return None
         try:
             with np.load(p) as z:
                 out = {key: z[key] for key in keys}
+                stored = json.loads(str(z[STAMP])) if STAMP in z.files else None
         except Exception as exc:  # a damaged file is recomputed, never trusted
             log.warning("run file %s unreadable (%s); it will be recomputed", p, exc)
             return None
+        why = None if self.stamp is None else stamp_differences(stored, self.stamp)
+        if why is not None:
+            raise InputError(stale_message(f"run file {p}", why))
         return out
 
     def save(self, k: int, arrays: dict[str, np.ndarray]) -> None:
-        atomic_savez(self.path(k), arrays)
+        stamp = {} if self.stamp is None else {STAMP: np.array(json.dumps(self.stamp))}
+        atomic_savez(self.path(k), {**arrays, **stamp})
 
     def clear(self) -> None:
         """Remove every run file (and temporary file) of the folder."""
         for p in self.folder.iterdir():
             if p.is_file() and (p.name.startswith("run_") or p.name.endswith(".tmp")):
                 p.unlink()
+
+
+def stale_message(what: str, why: str) -> str:
+    """The one line refusing stale results: ``what`` (``"run file X"``), ``why``
+    (:func:`fconcepts.provenance.stamp_differences`), and how to go on."""
+    return f"{what} {why}: rerun with --overwrite to recompute, or choose another --out"
 
 
 class Progress:
