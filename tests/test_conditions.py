@@ -79,8 +79,11 @@ def test_mapping_free_conditions_never_get_world_state_inputs(grid):
         if not cond.uses_mapping:
             assert setup.reuse is None
             assert setup.transfer is None or setup.transfer.query_points is None, cond.name
+            ident = None if setup.transfer is None else setup.transfer.identification
+            assert ident is None or ident.truth is None, cond.name
     assert {c.name for c in CONDITIONS.values() if c.uses_mapping} == {
-        "oracle-q", "pi-reuse", "oracle-query"}
+        "oracle-q", "pi-reuse", "oracle-query", "oracle-state", "oracle-state-short"}
+    # what reaches the kernels is checked apart: tests/test_relabelled.py
 
 
 def chain(S=6):
@@ -150,7 +153,8 @@ def test_compare_end_to_end(tmp_path, capsys):
     success = [float(r["value"]) for r in rows if r["metric"] == "final_greedy_success"]
     assert len(success) == len(CONDITIONS) and all(0.0 <= v <= 1.0 for v in success)
     quality = {r["condition"] for r in rows if r["metric"] == "advice_quality"}
-    assert quality == {"hierarchy", "flat", "shuffled", "oracle-query",
+    assert quality == {"hierarchy", "flat", "shuffled", "oracle-query", "oracle-state",
+                       "oracle-state-short",
                        *(c.name for c in IDENTIFICATION)}
     for r in rows:
         assert float(r["ci_low"]) <= float(r["value"]) + 1e-9 or r["metric"].startswith("time")

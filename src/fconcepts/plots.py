@@ -17,10 +17,10 @@ from fconcepts.metrics import mean_band  # noqa: E402
 
 _COLOURS = {"none": "tab:gray", "hierarchy": "tab:blue"}
 # colours for the other conditions, in order: tab10 without the reserved ones, then the light
-# halves of tab20, so that up to 16 conditions get distinct colours
+# halves of tab20 and dark tab20b ones, so that up to 20 conditions get distinct colours
 _PALETTE = ("tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
             "tab:olive", "tab:cyan", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
-            "#c49c94", "#f7b6d2", "#dbdb8d")
+            "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#393b79", "#637939", "#8c6d31")
 
 
 def condition_colours(names) -> dict[str, str]:
