@@ -13,9 +13,12 @@ import io
 from pathlib import Path
 
 from fconcepts.conditions import CONDITIONS
+from fconcepts.experiments import ProtocolConfig
 from fconcepts.io import atomic_write_text
 from fconcepts.metrics import PAPER_LEVELS, Metric, transfer_metrics
 
+BASELINE = "none"  # the condition every difference is measured against
+NOT_MEASURED = "not measured"
 CSV_COLUMNS = ("case", "condition", "metric", "value", "ci_low", "ci_high", "p_value")
 TABLE_METRICS = ("jumpstart", "asymptotic", "total_reward", "transfer_ratio", "time_to_50",
                  "time_to_90", "final_greedy", "advice_quality")
@@ -29,9 +32,17 @@ def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
               for c, d in data.items() if d["advised"].sum() > 0}
     greedy = {c: (d["greedy_return"][:, 0], d["greedy_success"][:, 0])
               for c, d in data.items() if "greedy_return" in d}
-    baseline = "none" if "none" in returns else next(iter(returns))
-    return transfer_metrics(result.config.spec.name, returns, advice, greedy, baseline=baseline,
+    return transfer_metrics(result.config.spec.name, returns, advice, greedy, baseline=BASELINE,
                             n_resamples=n_resamples, seed=result.config.seeds.bootstrap())
+
+
+def with_baseline(cfg: ProtocolConfig) -> tuple[ProtocolConfig, bool]:
+    """``cfg`` with :data:`BASELINE` first among its conditions when it is missing (every
+    difference ``compare`` reports is measured against it, in the same paired runs); and
+    whether it was added."""
+    if BASELINE in cfg.conditions:
+        return cfg, False
+    return cfg.with_(conditions=(BASELINE, *cfg.conditions)), True
 
 
 def metrics_csv(rows: list[Metric]) -> str:
@@ -39,15 +50,18 @@ def metrics_csv(rows: list[Metric]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
-    for r in rows:
-        w.writerow([r.case, r.condition, r.metric, repr(r.value), repr(r.ci_low),
-                    repr(r.ci_high), "" if r.p_value is None else repr(r.p_value)])
+    for r in rows:  # a metric not measured: empty cells, never 0
+        w.writerow([r.case, r.condition, r.metric,
+                    *("" if v is None else repr(v) for v in (r.value, r.ci_low, r.ci_high,
+                                                             r.p_value))])
     return buf.getvalue()
 
 
 def _cell(r: Metric | None) -> str:
     if r is None:
         return "-"
+    if not r.measured:
+        return NOT_MEASURED
     fmt = ".3f" if r.metric in ("transfer_ratio", "advice_quality") else ".1f"
     if r.metric.startswith("time_to"):
         fmt = ".0f"
@@ -107,6 +121,10 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
         " Each cell: value [bootstrap 95 % CI over runs] (p-value against `none`; for "
         "advice_quality against `shuffled`).", "",
         *metric_table(rows, conditions), "",
+        *([] if BASELINE in conditions else [
+            f"`{BASELINE}` did not run in these paired runs: the metrics against it "
+            "(jumpstart, transfer_ratio, time_to_x) are not measured and no p-value is "
+            "given.", ""]),
         "- jumpstart: mean return over episodes 1-10 minus `none`'s, run by run; asymptotic: "
         "mean return of the last 50 episodes; total_reward: mean summed return (area under "
         "the curve); transfer_ratio: (A - A_none) / A_none, areas above the floor of `none`'s "
@@ -150,7 +168,10 @@ def summary_lines(rows: list[Metric]) -> list[str]:
     """One line per case and condition: jumpstart with its interval."""
     out = []
     for r in rows:
-        if r.metric == "jumpstart" and r.condition != "none":
+        if r.metric == "jumpstart" and r.condition != BASELINE and not r.measured:
+            out.append(f"{r.case:10s} {r.condition:13s} jumpstart {NOT_MEASURED}: "
+                       f"`{BASELINE}` did not run in these paired runs")
+        elif r.metric == "jumpstart" and r.condition != BASELINE:
             verdict = "above" if r.ci_low > 0 else "below" if r.ci_high < 0 else "not apart from"
             out.append(f"{r.case:10s} {r.condition:13s} jumpstart {r.value:+9.1f} "
                        f"[{r.ci_low:+.1f}, {r.ci_high:+.1f}]: {verdict} none")

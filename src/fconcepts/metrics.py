@@ -246,15 +246,38 @@ def bootstrap_mean_ci(x: np.ndarray, n_resamples: int = 2000, seed: int = 0,
 
 @dataclass(frozen=True)
 class Metric:
-    """One row of ``metrics.csv``."""
+    """One row of ``metrics.csv``.
+
+    A metric that was not measured (a difference against a baseline that did not run in the
+    same paired runs) has ``value``, ``ci_low``, ``ci_high`` and ``p_value`` None: it is
+    written as empty cells and shown as "not measured", never as 0 (:func:`not_measured`).
+    """
 
     case: str
     condition: str
     metric: str
-    value: float
-    ci_low: float
-    ci_high: float
+    value: float | None
+    ci_low: float | None
+    ci_high: float | None
     p_value: float | None
+
+    @property
+    def measured(self) -> bool:
+        """Whether the metric was measured (see :func:`not_measured`)."""
+        return self.value is not None
+
+
+def not_measured(case: str, condition: str, metric: str) -> Metric:
+    """The row of a metric that could not be measured: no value, no interval, no p-value."""
+    return Metric(case, condition, metric, None, None, None, None)
+
+
+def baseline_metrics(levels: Sequence[float] = PAPER_LEVELS) -> tuple[str, ...]:
+    """The metrics of :func:`transfer_metrics` that exist only against the baseline: the
+    jumpstart and the transfer ratio (differences from it) and the episodes to x % of max
+    (whose levels are fractions of its curve)."""
+    return ("jumpstart", "transfer_ratio", *(f"time_to_{int(round(lev * 100))}"
+                                             for lev in levels))
 
 
 def _bootstrap_p(diffs: np.ndarray) -> float:
@@ -278,7 +301,7 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
     case : str
         Case name written in every row.
     returns : dict of str to ndarray of shape (n_runs, n_episodes)
-        Per-run episode returns of each condition, paired by run.
+        Per-run episode returns of each condition, paired by run (all of one shape).
     advice : dict of str to (ndarray, ndarray) of shape (n_runs,), optional
         Advised steps and advised steps with an optimal advised best action, per run.
     greedy : dict of str to (ndarray, ndarray) of shape (n_runs,), optional
@@ -307,14 +330,30 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
         over runs (BCa for means, percentile for the curve figures); p-values are paired
         t-tests against the baseline for the per-run means, paired bootstrap for the curve
         figures, and a paired t-test against ``control`` for the advice quality.
+        Without ``baseline`` among ``returns`` the metrics against it
+        (:func:`baseline_metrics`) are rows that were not measured (:func:`not_measured`),
+        never 0, and the other metrics carry no p-value.
     """
+    shapes = {np.shape(x) for x in returns.values()}
+    require(len(returns) >= 1 and len(shapes) == 1 and len(next(iter(shapes))) == 2,
+            "returns must be paired runs: one array of shape (n_runs, n_episodes) per "
+            f"condition, all of one shape, got {sorted(shapes)}")
+    rows: list[Metric] = []
+    if baseline not in returns:  # no difference against a baseline that did not run
+        for name, x in returns.items():
+            rows.append(not_measured(case, name, "jumpstart"))
+            for metric, values in (("asymptotic", window_mean(x, "asymptote")),
+                                   ("total_reward", x.sum(axis=1))):
+                lo, hi = bootstrap_mean_ci(values, n_resamples, seed)
+                rows.append(Metric(case, name, metric, float(values.mean()), lo, hi, None))
+            rows += [not_measured(case, name, m) for m in baseline_metrics(levels)[1:]]
+        return rows + _own_metrics(case, greedy, advice, baseline, control, n_resamples, seed)
     base = returns[baseline]
     n_ep = base.shape[1]
     base_first, base_last = window_mean(base, "jumpstart"), window_mean(base, "asymptote")
     targets = reward_levels(base.mean(axis=0), levels)
     base_area = base.sum(axis=1)
     floor_area = base.mean(axis=0).min() * n_ep  # the transfer ratio's floor, fixed
-    rows: list[Metric] = []
     rng = np.random.default_rng(seed)
     boot_idx = rng.integers(0, base.shape[0], size=(n_resamples, base.shape[0]))
 
@@ -352,6 +391,14 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
             rows.append(Metric(case, name, f"time_to_{int(round(lev * 100))}",
                                float(point[li]), float(0 if lo_q[li] > n_ep else lo_q[li]),
                                float(0 if hi_q[li] > n_ep else hi_q[li]), p))
+    return rows + _own_metrics(case, greedy, advice, baseline, control, n_resamples, seed)
+
+
+def _own_metrics(case: str, greedy: dict | None, advice: dict | None, baseline: str,
+                 control: str, n_resamples: int, seed: int) -> list[Metric]:
+    """The final greedy policy's metrics (tested against the baseline when it ran) and the
+    advice quality (tested against the control), rows of :func:`transfer_metrics`."""
+    rows: list[Metric] = []
     for name, pair in (greedy or {}).items():
         for k, metric in enumerate(("final_greedy", "final_greedy_success")):
             values = pair[k]

@@ -150,8 +150,9 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     cfg, src, folder = result.config, result.source, result.folder
     conditions = list(result.data)
     curves = {c: result.data[c]["returns"] for c in conditions}
-    tab = threshold_table(curves, baseline="none" if "none" in curves else conditions[0],
-                          n_boot=500, seed=cfg.seed)
+    # the levels are fractions of none's curve: without none they are not measured
+    tab = threshold_table(curves, baseline="none", n_boot=500, seed=cfg.seed) \
+        if "none" in curves else None
     figs = make_figures(result, world, perceptions) if figures else []
     case = cases.get(cfg.case)
     paper_points = case.paper_points
@@ -179,7 +180,9 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         + ("The paper's numbers for this table did not survive in our copy of the paper, so "
            "they cannot be set beside ours." if table else
            "The paper has no such table for this case."), "",
-        *_threshold_lines(tab, conditions), "",
+        *(_threshold_lines(tab, conditions) if tab is not None else
+          ["(not measured: the levels are fractions of the curve of `none`, which did not "
+           "run)"]), "",
         "## The paper's claim, checked", "", *claim_section(result, tab), "",
         "## Why: what the hierarchy advises", "", *why_section(result, world), "",
         "## Other measures", "",
