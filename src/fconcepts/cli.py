@@ -5,9 +5,9 @@ Each command group lives in its own module (``cli_concepts``, ``cli_worlds``, ..
 :class:`fconcepts.errors.InputError`, which is printed as one line and exits with code 2.
 
 Exit codes: 0 success; 2 bad input (an ``InputError``, an argparse error, a file that cannot
-be read or written, or a learner whose Q became NaN or infinite), always one line
-``fconcepts: error: ...`` and no traceback (``-v`` logs the traceback too); 130 interrupted
-by Ctrl-C and 143 by SIGTERM, the finished runs being kept for resuming.
+be read or written, a learner whose Q became NaN or infinite, or memory running out), always
+one line ``fconcepts: error: ...`` and no traceback (``-v`` logs the traceback too); 130
+interrupted by Ctrl-C and 143 by SIGTERM, the finished runs being kept for resuming.
 """
 
 from __future__ import annotations
@@ -69,6 +69,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(exc), args.verbose)
     except OSError as exc:  # a file or folder that cannot be read or written
         return _fail(_os_message(exc), args.verbose)
+    except MemoryError:  # what the size checks could not foresee
+        return _fail("out of memory: this command needs more memory than the machine has; "
+                     "give it smaller sizes (fewer --runs or --episodes, say)", args.verbose)
     except KeyboardInterrupt:
         print(f"fconcepts: interrupted{_RESUME}", file=sys.stderr)
         return 130

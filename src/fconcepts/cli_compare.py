@@ -10,9 +10,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fconcepts.cli_protocol import ExperimentCommand
+from fconcepts.cli_protocol import ExperimentCommand, number_type
 from fconcepts.conditions import CONDITIONS
 from fconcepts.experiments import ProtocolConfig
+
+
+def add_baseline(cfg: ProtocolConfig) -> ProtocolConfig:
+    """The protocol with ``none`` among its conditions, saying so when it was missing."""
+    from fconcepts.compare import BASELINE, with_baseline
+
+    cfg, added = with_baseline(cfg)
+    if added:
+        print(f"compare {cfg.spec.name}: added `{BASELINE}`, the baseline every difference is "
+              "measured against (in the same paired runs)", flush=True)
+    return cfg
 
 
 def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
@@ -39,14 +50,14 @@ def finish(outs: list, cfgs: list[ProtocolConfig], args: argparse.Namespace) -> 
 
 
 def _extra(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--resamples", type=int, default=1000,
+    p.add_argument("--resamples", type=number_type(int, "--resamples", 1), default=1000,
                    help="bootstrap resamples per interval (default 1000)")
 
 
 COMMAND = ExperimentCommand(
     "compare", "all conditions with the field's transfer metrics", __doc__.split("\n\n")[0],
     run_case, defaults={"conditions": tuple(CONDITIONS), "out": "results/compare"},
-    extra=_extra, finish=finish)
+    extra=_extra, finish=finish, prepare=add_baseline)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -33,7 +33,7 @@ from fconcepts import cases
 from fconcepts.cli import parse_assignments, parse_list, unknown_case
 from fconcepts.conditions import ConditionParams
 from fconcepts.errors import InputError, require
-from fconcepts.experiments import ProtocolConfig
+from fconcepts.experiments import ProtocolConfig, make_case
 from fconcepts.learning import LearnerConfig
 
 # fields that are not flags of their own: the positional case, and the nested dataclasses
@@ -66,7 +66,10 @@ def _plain(text: str) -> str:
     return re.sub(r"(?::\w+:)?`+([^`]*)`+", r"\1", text)
 
 
-def _number(kind: type, flag: str, low: int | None = None) -> Callable[[str], Any]:
+def number_type(kind: type, flag: str, low: int | None = None) -> Callable[[str], Any]:
+    """An argparse ``type`` reading ``kind`` (int or float) for ``flag``: floats finite,
+    values at least ``low``; the parser's ``kind`` attribute says which (the CLI's tests
+    find every number flag by it)."""
     def parse(text: str):
         try:
             v = kind(text)
@@ -78,6 +81,7 @@ def _number(kind: type, flag: str, low: int | None = None) -> Callable[[str], An
         if low is not None and v < low:
             raise argparse.ArgumentTypeError(f"{flag} must be at least {low}, got {v}")
         return v
+    parse.kind = kind  # type: ignore[attr-defined]
     return parse
 
 
@@ -87,6 +91,7 @@ def _tuple(item: type, flag: str) -> Callable[[str], tuple]:
             return parse_list(text, flag, item)
         except InputError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.kind, parse.item = tuple, item  # type: ignore[attr-defined]
     return parse
 
 
@@ -102,9 +107,9 @@ def _flag_spec(name: str, hint: Any, choices: tuple | None = None) -> dict[str, 
     if typing.get_origin(hint) is tuple:
         return {"type": _tuple(args[0], flag), "metavar": "A,B,..."}
     if hint is int:  # counts are at least 1 (the convention of every config); seeds: checked
-        return {"type": _number(int, flag, None if name.endswith("seed") else 1)}  # by it
+        return {"type": number_type(int, flag, None if name.endswith("seed") else 1)}  # by it
     if hint is float:
-        return {"type": _number(float, flag)}
+        return {"type": number_type(float, flag)}
     return {"type": str}
 
 
@@ -138,7 +143,7 @@ def _option_flags(p: argparse.ArgumentParser) -> None:
         choices = None if any(s.choices is None for s in specs) else \
             tuple(dict.fromkeys(c for s in specs for c in s.choices))
         kw: dict[str, Any] = {"choices": choices} if choices else \
-            {"type": _number(float, f"--{opt}") if spec.kind == "float" else str}
+            {"type": number_type(float, f"--{opt}") if spec.kind == "float" else str}
         group.add_argument(f"--{opt.replace('_', '-')}", dest=f"option_{opt}", default=None,
                            metavar=None if choices else opt.upper(),
                            help=f"{spec.help} ({', '.join(names[opt])})",
@@ -151,7 +156,7 @@ def add_protocol_arguments(p: argparse.ArgumentParser, defaults: dict[str, Any])
     """The flags of every experiment command, generated from the configuration classes."""
     p.add_argument("case", nargs="?", help="a case study (" + ", ".join(cases.names())
                    + "), 'all' for the built-in ones, or your own as module:name")
-    p.add_argument("--jobs", type=_number(int, "--jobs", 1), default=None,
+    p.add_argument("--jobs", type=number_type(int, "--jobs", 1), default=None,
                    help="processes (default: all cores)")
     p.add_argument("--out", default=defaults.get("out", "results"),
                    help=f"output folder (default {defaults.get('out', 'results')})")
@@ -160,6 +165,9 @@ def add_protocol_arguments(p: argparse.ArgumentParser, defaults: dict[str, Any])
     p.add_argument("--from", dest="from_config", metavar="CONFIG",
                    help="rerun the protocol saved in a config.json")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check the flags, the case and the sizes, say what would run, and "
+                        "run nothing")
     _config_flags(p, ProtocolConfig, _NOT_FLAGS, defaults, "protocol")
     _config_flags(p, LearnerConfig, set(), {}, "learner (both agents; default: the case's "
                                                "or the paper's)")
@@ -210,12 +218,99 @@ def configs_from_args(args: argparse.Namespace, defaults: dict[str, Any] | None 
             for name, case in zip(names, specs, strict=True)]
 
 
+# ---- limits: what this machine can hold, what the kernels can count ----------------------------
+
+INT64_MAX = int(np.iinfo(np.int64).max)  # the kernels count in 64-bit integers
+JOBS_PER_CORE = 8  # --jobs beyond this only adds processes (each a copy of the case) to wait
+# Bytes the protocol holds at least (measured on CPython 3.11 and numpy 2, rounded up): an
+# episode of a run and condition (its five per-episode arrays, 33 bytes, held twice while the
+# runs are gathered), a run and condition (the arrays' own overhead), a run (its seed), an
+# episode of the source, a greedy roll-out; for the BCa intervals of compare and sensitivity a
+# run of a bootstrap resample (its index and value) and a pair of runs (the jackknife's n x n).
+EPISODE_BYTES, CELL_BYTES, RUN_BYTES = 66, 2048, 1024
+SOURCE_EPISODE_BYTES, ROLLOUT_BYTES, RESAMPLE_BYTES, JACKKNIFE_BYTES = 66, 17, 16, 25
+
+
+def physical_memory() -> int | None:
+    """This machine's memory in bytes (None where the system does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _size(n: int) -> str:
+    """Bytes in MiB or GiB, three digits; any integer (beyond a float's range too)."""
+    if n < 2**30:
+        return f"{n / 2**20:.3g} MiB"
+    gib = n >> 30
+    if gib < 10**15:
+        return f"{n / 2**30:.3g} GiB"
+    digits = str(gib)
+    mantissa = f"{digits[0]}.{digits[1:3]}".rstrip("0").rstrip(".")
+    return f"{mantissa}e+{len(digits) - 1} GiB"
+
+
+def memory_needed(cfg: ProtocolConfig, resamples: int = 0) -> list[tuple[str, str, int]]:
+    """What the protocol's arrays need at least: (what, the flags that size it, bytes) per
+    part; ``resamples``: the bootstrap resamples of the BCa intervals (0: none computed)."""
+    r, e, c = cfg.runs, cfg.episodes, len(cfg.conditions)
+    parts = [(f"{r} runs x {e} episodes x {c} conditions would need about {{need}} for the "
+              f"per-run arrays ({EPISODE_BYTES} bytes an episode of a run and condition)",
+              "--runs, --episodes or the --conditions",
+              r * (RUN_BYTES + c * (CELL_BYTES + e * EPISODE_BYTES))),
+             (f"{cfg.source_episodes} source episodes would need about {{need}} for the "
+              f"source's arrays ({SOURCE_EPISODE_BYTES} bytes an episode)", "--source-episodes",
+              cfg.source_episodes * SOURCE_EPISODE_BYTES),
+             (f"{cfg.greedy_episodes} greedy roll-outs would need about {{need}} "
+              f"({ROLLOUT_BYTES} bytes a roll-out)", "--greedy-episodes",
+              cfg.greedy_episodes * ROLLOUT_BYTES)]
+    if resamples:
+        parts.append((f"bootstrap intervals of {resamples} resamples over {r} runs would need "
+                      f"about {{need}} ({RESAMPLE_BYTES} bytes a run of a resample, "
+                      f"{JACKKNIFE_BYTES} a pair of runs)", "--resamples or --runs",
+                      r * (resamples * RESAMPLE_BYTES + r * JACKKNIFE_BYTES)))
+    return parts
+
+
+def check_limits(cfg: ProtocolConfig, resamples: int = 0) -> None:
+    """Refuse, before any work, a protocol whose arrays cannot fit in this machine's memory
+    (:func:`memory_needed`) or whose counts overflow the kernels' 64-bit integers: an
+    :class:`InputError` naming the limit and the flags to lower."""
+    parts = memory_needed(cfg, resamples)
+    total, memory = sum(p[2] for p in parts), physical_memory()
+    if memory is not None and total > memory:
+        what, flags, need = max(parts, key=lambda p: p[2])
+        whole = f" (the protocol {_size(total)} in all)" if need < memory else ""
+        raise InputError(f"{cfg.spec.name}: {what.format(need=_size(need))}{whole}, more than "
+                         f"this machine's memory of {_size(memory)}; lower {flags}")
+    for owner in (cfg, cfg.learner, cfg.condition_params):
+        for f in dataclasses.fields(owner):
+            v = getattr(owner, f.name)
+            if isinstance(v, int | np.integer) and not isinstance(v, bool) \
+                    and not f.name.endswith("seed"):  # seeds: any size (SeedSequence)
+                require(v <= INT64_MAX, f"{f.name} must be at most {INT64_MAX} (the kernels "
+                                        f"count in 64-bit integers), got {v}")
+
+
+def check_jobs(jobs: int | None) -> int:
+    """The processes to use: ``jobs``, or all cores; at most :data:`JOBS_PER_CORE` per core."""
+    cores = os.cpu_count() or 1
+    limit = JOBS_PER_CORE * cores
+    require(jobs is None or jobs <= limit,
+            f"--jobs must be at most {limit} ({JOBS_PER_CORE} per core of this machine's "
+            f"{cores}), got {jobs}")
+    return jobs or cores
+
+
 @dataclass(frozen=True)
 class ExperimentCommand:
     """An experiment command: its name, defaults, extra flags and what it does per case.
 
-    ``run_case(cfg, args, jobs)`` runs one configuration and returns what ``finish(outs,
-    cfgs, args)`` gathers (or prints).
+    ``prepare(cfg)`` adjusts each configuration before it is checked (``compare`` adds its
+    baseline); ``run_case(cfg, args, jobs)`` runs one configuration and returns what
+    ``finish(outs, cfgs, args)`` gathers (or prints). ``resamples``: the bootstrap resamples
+    of the command's BCa intervals when it has no ``--resamples`` flag (for the size check).
     """
 
     name: str
@@ -225,6 +320,8 @@ class ExperimentCommand:
     defaults: dict[str, Any] = field(default_factory=dict)
     extra: Callable[[argparse.ArgumentParser], None] | None = None
     finish: Callable[[list, list[ProtocolConfig], argparse.Namespace], None] | None = None
+    prepare: Callable[[ProtocolConfig], ProtocolConfig] | None = None
+    resamples: int = 0
 
     def register(self, sub: argparse._SubParsersAction) -> None:
         """Add the command to the CLI."""
@@ -234,11 +331,35 @@ class ExperimentCommand:
             self.extra(p)
         p.set_defaults(func=self.run)
 
+    def configs(self, args: argparse.Namespace) -> list[ProtocolConfig]:
+        """The configurations the flags name, prepared and checked against the limits
+        (:func:`check_limits`): every check there is, before any work."""
+        cfgs = configs_from_args(args, self.defaults)
+        if self.prepare is not None:
+            cfgs = [self.prepare(cfg) for cfg in cfgs]
+        resamples = getattr(args, "resamples", None) or self.resamples
+        for cfg in cfgs:
+            check_limits(cfg, resamples)
+        return cfgs
+
     def run(self, args: argparse.Namespace) -> int:
         """The one loop: every configuration the flags name, then ``finish``."""
-        jobs = args.jobs or os.cpu_count() or 1
-        cfgs = configs_from_args(args, self.defaults)
+        jobs = check_jobs(args.jobs)
+        cfgs = self.configs(args)
+        if args.dry_run:
+            return self.dry_run(cfgs, args)
         outs = [self.run_case(cfg, args, jobs) for cfg in cfgs]
         if self.finish is not None:
             self.finish(outs, cfgs, args)
+        return 0
+
+    def dry_run(self, cfgs: list[ProtocolConfig], args: argparse.Namespace) -> int:
+        """``--dry-run``: build each case's world (its options checked), say what would run."""
+        resamples = getattr(args, "resamples", None) or self.resamples
+        for cfg in cfgs:
+            make_case(cfg)
+            need = sum(p[2] for p in memory_needed(cfg, resamples))
+            print(f"{cfg.spec.name}: would run {', '.join(cfg.conditions)} on {cfg.runs} "
+                  f"paired runs x {cfg.episodes} episodes (at least {_size(need)} of memory) "
+                  f"into {Path(args.out) / cfg.spec.name}; nothing run (--dry-run)")
         return 0

@@ -37,7 +37,7 @@ COMMAND = ExperimentCommand(
     "sensitivity", "how the transfer gain moves with the method's choices",
     __doc__.split("\n\n")[0], run_case,
     defaults={"conditions": PAPER_CONDITIONS, "runs": 100, "out": "results/sensitivity"},
-    extra=_extra)
+    extra=_extra, resamples=500)  # run_variants' bootstrap resamples
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -112,9 +112,15 @@ class ProtocolConfig:
             v = getattr(self, name)
             require(isinstance(v, int | np.integer) and v >= 1,
                     f"{name} must be an integer >= 1, got {v!r}")
-        require(isinstance(self.seed, int | np.integer) and self.seed >= 0,
-                f"seed must be a non-negative integer, got {self.seed!r}")
+        for name in ("seed", "source_seed", "order_seed"):  # only seed is required
+            v = getattr(self, name)
+            require((v is None and name != "seed") or (isinstance(v, int | np.integer)
+                                                       and not isinstance(v, bool) and v >= 0),
+                    f"{name} must be a non-negative integer, got {v!r}")
         require(self.source_episodes >= 0, "source_episodes must be >= 0")
+        require(self.transfer_tau is None or (np.isfinite(self.transfer_tau)
+                                              and self.transfer_tau > 0),
+                f"transfer tau must be positive, got {self.transfer_tau}")
         unknown = [c for c in self.conditions if c not in CONDITIONS]
         require(len(self.conditions) >= 1,
                 f"conditions must name at least one condition, e.g. none,hierarchy; choose "
