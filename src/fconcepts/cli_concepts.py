@@ -72,10 +72,36 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 # ---- input files -------------------------------------------------------------------------------
 
-def _read_npz(path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
-              ) -> dict[str, np.ndarray]:
+_NPZ = "an .npz archive of arrays (numpy.savez)"
+_ZIP_MAGIC, _NPY_MAGIC = b"PK", b"\x93NUMPY"
+
+
+def _input_file(p: Path, what: str) -> bytes:
+    """Refuse a path that is no regular, non-empty file, saying what it is instead of
+    ``what``; return the file's first bytes."""
+    require(p.exists(), f"{p}: no such file")
+    require(not p.is_dir(), f"{p}: is a folder; expected {what}")
+    require(p.is_file(), f"{p}: exists but is not a regular file (a device or a pipe?), so "
+                         f"not a readable input file; expected {what}")
+    try:
+        with p.open("rb") as fh:
+            head = fh.read(len(_NPY_MAGIC))
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
+    require(len(head) > 0, f"{p}: exists but is empty; expected {what}")
+    return head
+
+
+def _read_npz(path: str, required: tuple[str, ...], optional: tuple[str, ...] = (),
+              what: str = _NPZ) -> dict[str, np.ndarray]:
     p = Path(path)
-    require(p.is_file(), f"{p}: no such file")
+    head = _input_file(p, what)
+    require(not head.startswith(_NPY_MAGIC), f"{p}: a single .npy array, not an .npz archive; "
+                                             f"save the arrays by name with numpy.savez "
+                                             f"(expected {what})")
+    require(head.startswith(_ZIP_MAGIC), f"{p}: exists but is not a readable .npz archive: it "
+                                         "does not start as a zip archive does (a text "
+                                         f"file?); expected {what}")
     try:
         z = np.load(p, allow_pickle=False)
         if not isinstance(z, np.lib.npyio.NpzFile):
@@ -86,13 +112,13 @@ def _read_npz(path: str, required: tuple[str, ...], optional: tuple[str, ...] = 
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{p}: not a readable .npz archive, truncated or corrupt? "
-                         f"({exc})") from None
+        raise InputError(f"{p}: exists but is not a readable .npz archive, truncated or "
+                         f"corrupt? ({exc})") from None
     except Exception as exc:
         # A damaged archive fails in many more ways (an "encrypted" or unknown compression
         # flag, a shape too large for memory, ...): each is a corrupt file, never a traceback.
-        raise InputError(f"{p}: not a readable .npz archive, truncated or corrupt? "
-                         f"({type(exc).__name__}: {exc})") from None
+        raise InputError(f"{p}: exists but is not a readable .npz archive, truncated or "
+                         f"corrupt? ({type(exc).__name__}: {exc})") from None
     missing = [k for k in required if k not in arrays]
     want = ", ".join(required) + "".join(f", optional {k}" for k in optional)
     require(not missing, f"{p}: missing array {', '.join(map(repr, missing))} (found: "
@@ -101,7 +127,7 @@ def _read_npz(path: str, required: tuple[str, ...], optional: tuple[str, ...] = 
 
 
 def _read_json_points(path: Path) -> dict[str, object]:
-    require(path.is_file(), f"{path}: no such file")
+    _input_file(path, "a JSON points file (an object with keys q, u and optionally weights)")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
@@ -129,11 +155,13 @@ def _load_input(args: argparse.Namespace) -> tuple[FunctionalPoints, list[float]
     if args.points:
         p = Path(args.points)
         arrays = _read_json_points(p) if p.suffix == ".json" else \
-            _read_npz(args.points, ("q", "u"), ("weights",))
+            _read_npz(args.points, ("q", "u"), ("weights",), "a points file: .npz with "
+                      "arrays q, u and optionally weights, or .json")
         pts = _with_source(str(p), points_from_arrays, arrays["q"], arrays["u"],
                            arrays.get("weights"))
         return pts, None, f"points {p}"
-    arrays = _read_npz(args.q_table, ("Q", "U", "C"))
+    arrays = _read_npz(args.q_table, ("Q", "U", "C"), (), "a Q-table: .npz with arrays Q, "
+                       "U and C")
     pts = _with_source(args.q_table, points_from_qtable, arrays["Q"], arrays["U"], arrays["C"])
     print(f"{args.q_table}: {pts.n_input} states, {pts.n_dropped} dropped (no visited action "
           f"or ||Q_s|| = 0), {pts.n_points} functional points")
