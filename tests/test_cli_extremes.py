@@ -306,3 +306,15 @@ def test_an_npz_is_still_read(tmp_path):
                          "--thresholds", "0.5", "--out", str(tmp_path / "h.json"))
     assert code == 0, err
     assert "3 points -> 1 levels" in out
+
+
+def test_running_out_of_memory_is_one_line(tmp_path, monkeypatch):
+    """What the size checks cannot foresee: a MemoryError is an exit-2 line, no traceback."""
+    import fconcepts.reproduce
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(fconcepts.reproduce, "run_case", exhausted)
+    code, _, err = run("reproduce", "gridworld", "--runs", "1", "--out", str(tmp_path / "o"))
+    assert "out of memory" in assert_clear_error(code, err)
