@@ -44,10 +44,19 @@ class Xoshiro256:
         return float(self.next_u64() >> 11) * (1.0 / 9007199254740992.0)
 
 
+def total(xs: list[float]) -> float:
+    """``xs`` added up from the left, one by one, as the kernels' loops add (Python's
+    ``sum`` of floats is compensated from Python 3.12 on, so it is not used here)."""
+    acc = 0.0
+    for x in xs:
+        acc += x
+    return acc
+
+
 def softmax_sample(vals: list[float], tau: float, rng: Xoshiro256) -> int:
     mx = max(vals)
     weights = [math.exp((v - mx) / tau) for v in vals]
-    r = rng.uniform() * sum(weights)
+    r = rng.uniform() * total(weights)
     acc = 0.0
     for i, w in enumerate(weights[:-1]):
         acc += w
@@ -125,6 +134,26 @@ def greedy_rollouts(world, percept, Q, n_episodes, max_steps, rng_state):
     return np.array(returns), np.array(lengths), np.array(success)
 
 
+def temperature(cfg, counter: int) -> float:
+    """The softmax temperature after ``counter`` episodes or steps (SPEC 2)."""
+    return cfg.tau_scale * math.exp(-cfg.tau_decay * counter) + cfg.tau_min
+
+
+def q_update(Q, U, C, mean, m2, s: int, a: int, r: float, done: bool, s2: int, cfg) -> int:
+    """Eq. 1 on ``Q[s, a]`` with the target ``y`` of the transition, the visit count, the
+    Welford accumulators of the targets and eq. 5's ``U`` (SPEC 2), in place; returns the new
+    count ``C[s, a]``."""
+    y = r if done else r + cfg.gamma * float(max(Q[s2]))
+    Q[s, a] = (1.0 - cfg.alpha) * Q[s, a] + cfg.alpha * y
+    n = int(C[s, a]) + 1
+    C[s, a] = n
+    delta = y - mean[s, a]
+    mean[s, a] += delta / n
+    m2[s, a] += delta * (y - mean[s, a])
+    U[s, a] = m2[s, a] / (n - 1) / (cfg.K * n + 1.0) if n >= 2 else cfg.U0
+    return n
+
+
 def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
                  transfer=None, counter0=0):
     """Pure-Python Q-learning with uncertainty (SPEC 2) and the paper's transfer (SPEC 7).
@@ -143,11 +172,11 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
         s = int(percept[s_w])
         ret, steps, advised, cut = 0.0, 0, 0, True
         while steps < cfg.max_steps:
-            tau = cfg.tau_scale * math.exp(-cfg.tau_decay * counter) + cfg.tau_min
+            tau = temperature(cfg, counter)
             M = int(max(C[s]))
             if M < H:
                 lo, hi = transfer.level_offsets[H - M - 1], transfer.level_offsets[H - M]
-                norm = math.sqrt(sum(float(x) * float(x) for x in Q[s]))
+                norm = math.sqrt(total([float(x) * float(x) for x in Q[s]]))
                 if norm == 0.0:
                     fh = int(transfer.top)
                 else:
@@ -159,14 +188,7 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
                 a = softmax_sample([float(x) for x in Q[s]], tau, rng)
             s2_w, r, done, _ = step(world, s_w, a, rng)
             s2 = int(percept[s2_w])
-            y = r if done else r + cfg.gamma * float(max(Q[s2]))
-            Q[s, a] = (1.0 - cfg.alpha) * Q[s, a] + cfg.alpha * y
-            n = int(C[s, a]) + 1
-            C[s, a] = n
-            delta = y - mean[s, a]
-            mean[s, a] += delta / n
-            m2[s, a] += delta * (y - mean[s, a])
-            U[s, a] = m2[s, a] / (n - 1) / (cfg.K * n + 1.0) if n >= 2 else cfg.U0
+            q_update(Q, U, C, mean, m2, s, a, r, done, s2, cfg)
             ret += r
             steps += 1
             if cfg.tau_unit == "step":

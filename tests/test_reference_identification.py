@@ -1,0 +1,254 @@
+"""The learning kernel with every transfer condition and option, identification included,
+against the pure-Python reference :mod:`fconcepts.reference_identification`, bit for bit: Q, U,
+C, the Welford accumulators, returns, lengths, cuts, advised counters (per episode and per
+level, scored against the optimal actions), the run's identification state and the random
+stream's state after the run (issue 12).
+
+Short runs (a few episodes) of every condition of :mod:`fconcepts.conditions`, as the runner
+builds them, and of the options no condition uses (gate, fading, ``untried`` hand-over, other
+kappa / eps / c0, advice beyond H, a transfer tau, flat levels with a hand-over, ...), in both
+case studies (a small source: a few hundred episodes, four thresholds) and in small random
+worlds (``small-*``: the contexts the mutation check runs with numba's JIT disabled, see
+``docs/mutation.md``). Each variant also names the branches its run must take (the
+reference's ``events``), so that no comparison passes for want of running the code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from fconcepts import identification as ident
+from fconcepts import reference_identification as ri
+from fconcepts.conditions import CONDITIONS, CaseContext, ConditionParams, RunSetup
+from fconcepts.experiments import (
+    ProtocolConfig,
+    case_context,
+    make_case,
+    optimal_actions,
+    seeds,
+    train_source,
+)
+from fconcepts.functional import points_from_qtable
+from fconcepts.hierarchy import Hierarchy
+from fconcepts.learning import LearnerConfig, QLearner, learn, rng_state
+from fconcepts.transfer import TransferPolicy
+from fconcepts.worlds import FiniteWorld
+
+CASES = {  # case: (thresholds: four levels, so that hand-overs come soon; source episodes)
+    "gridworld": ((0.05, 0.2, 0.5, 0.9), 200),
+    "taxi": ((0.04, 0.1, 0.35, 0.9), 300),
+}
+SMALL = ("small-0", "small-1")
+EPISODES, MAX_STEPS = 5, 150
+
+
+# -- contexts -------------------------------------------------------------------------------
+
+def case_study(name: str) -> SimpleNamespace:
+    thresholds, source_episodes = CASES[name]
+    cfg = ProtocolConfig(case=name, runs=1, episodes=EPISODES, thresholds=thresholds,
+                         source_episodes=source_episodes)
+    world, perceptions = make_case(cfg)
+    ctx = case_context(cfg, world, perceptions, train_source(cfg, world, perceptions))
+    return SimpleNamespace(ctx=ctx, learner=dataclasses.replace(cfg.learner, max_steps=MAX_STEPS),
+                           optimal=optimal_actions(world, cfg.learner.gamma),
+                           seed=seeds(cfg)[1][0], episodes=EPISODES)
+
+
+def small_world(rng: np.random.Generator, S: int = 8, m: int = 3) -> FiniteWorld:
+    """Random dynamics over S states with the few discrete rewards of the paper's worlds (so
+    that the filter's rewards match), some pairs ending the episode, action noise 0.2."""
+    ns = rng.integers(0, S, (S, m))
+    rw = rng.choice([-1.0, -1.0, -5.0, 2.0], (S, m))
+    te = rng.random((S, m)) < 0.12
+    rw[te] = 10.0
+    return FiniteWorld.from_deterministic(ns, rw, te, rng.dirichlet(np.ones(S)), noise=0.2)
+
+
+def small(name: str) -> SimpleNamespace:
+    """A small random world; the source learns it with its world states as ids (briefly, so
+    that some pairs stay untried), the target sees the states permuted (small-0) or two of
+    them aliased (small-1); a three-level hierarchy of the source's points."""
+    k = int(name.split("-")[1])
+    rng = np.random.default_rng(100 + k)
+    world = small_world(rng)
+    cfg = LearnerConfig(max_steps=40)
+    src = learn(world, 30, config=cfg, seed=k, record_outcomes=True)
+    model = ident.SourceModel.from_outcome_counts(world, np.arange(world.n_states),
+                                                  src.outcome_counts)
+    hierarchy = Hierarchy.build(points_from_qtable(src.Q, src.U, src.C), (0.05, 0.3, 2.0))
+    target = rng.permutation(world.n_states)
+    if k == 1:
+        target = np.minimum(target, world.n_states - 2)  # ids 6 and 7 become one id
+    ctx = CaseContext(world, hierarchy, src.Q, src.U, np.arange(world.n_states), target,
+                      source_model=model, params=ConditionParams(short_advice=2))
+    return SimpleNamespace(ctx=ctx, learner=LearnerConfig(max_steps=30),
+                           optimal=optimal_actions(world, 0.9),
+                           seed=np.random.SeedSequence(k), episodes=6)
+
+
+@pytest.fixture(scope="module", params=[*CASES, *SMALL])
+def context(request):
+    return case_study(request.param) if request.param in CASES else small(request.param)
+
+
+# -- variants: every condition, then the options no condition uses ---------------------------
+
+def _loc(ctx, **kw):
+    pr = ctx.params
+    kw = {"eps": pr.localisation_eps, "c0": pr.localisation_c0,
+          "kappa": pr.localisation_kappa, **kw}
+    return ident.localisation(ctx.source_model, ctx.source_Q, **kw)
+
+
+def _mm(ctx, **kw):
+    return ident.model_matching(ctx.hierarchy, ctx.source_model, ctx.source_Q, **kw)
+
+
+def _sig(ctx, level=1):
+    return ident.signature_identification(ctx.hierarchy, ctx.source_model, level=level)
+
+
+def _run(policy, q_init=None):
+    return RunSetup(policy.initial_q() if q_init is None else q_init, policy)
+
+
+def _scaled(ctx):
+    return ident.scaled_arrays(ctx.hierarchy.to_arrays(),
+                               ident.concept_norms(ctx.hierarchy, ctx.source_Q))
+
+
+EXTRAS = {
+    "localisation gate": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(
+        c, gate=0.6))), {"advised", "gate-declined"}),
+    "localisation fade": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(c),
+                                                        fade=True)), {"advised", "fade-declined"}),
+    "localisation untried": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c), handover="untried")), {"handover"}),
+    "localisation kappa eps c0": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(
+        c, kappa=0.5, eps=0.2, c0=3.0))), {"advised"}),
+    "localisation beyond H, tau, zero init": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c), advise_visits=c.hierarchy.n_levels + 3, tau=0.5,
+        init="zero")), {"advised"}),
+    "posterior-sampling gate fade seed": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sample=True, gate=0.5), fade=True,
+        handover="seed")), {"sampled", "gate-declined", "fade-declined", "handover"}),
+    "model-matching sample explore": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_mm(c, sample=True), handover="explore")),
+        {"sampled", "handover"}),
+    "hierarchy fade seed": (lambda c: _run(TransferPolicy(c.hierarchy, fade=True,
+                                                          handover="seed")),
+                            {"fade-declined", "handover"}),
+    "hierarchy untried short": (lambda c: _run(TransferPolicy(c.hierarchy, handover="untried",
+                                                              advise_visits=2)), {"handover"}),
+    "flat tau explore": (lambda c: _run(TransferPolicy(c.hierarchy, levels="flat", tau=0.3,
+                                                       handover="explore")), {"handover"}),
+    "oracle-query seed": (lambda c: _run(TransferPolicy(c.hierarchy, handover="seed",
+                                                        query_points=c.source_points())),
+                          {"handover"}),
+    "reward-signature level 2 untried": (lambda c: _run(TransferPolicy(
+        _scaled(c), identification=_sig(c, level=2), handover="untried")),
+        {"signature", "handover"}),
+    "reward-signature seed": (lambda c: _run(TransferPolicy(
+        _scaled(c), identification=_sig(c), handover="seed")), {"signature", "handover"}),
+}
+
+REQUIRED = {  # what the run of a condition must do, beyond being advised if it has a policy
+    "pi-reuse": {"reused"}, "reward-signature": {"signature"},
+    "posterior-sampling": {"sampled"}, "localisation-handover": {"handover"},
+    "localisation-explore": {"handover"}, "scaled-handover": {"handover"},
+}
+VARIANTS = {
+    **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},
+    **{name: (lambda c, seed, make=make: make(c), req) for name, (make, req) in EXTRAS.items()},
+}
+
+
+# -- the comparison -------------------------------------------------------------------------
+
+def run_both(context, setup: RunSetup, episodes: int | None = None):
+    """The kernel (``QLearner.learn``) and the reference on the same run; returns the
+    learner, its result and the reference's result and tables."""
+    ctx, n = context.ctx, episodes or context.episodes
+    agent = QLearner(ctx.world, ctx.target_percept, context.learner, q_init=setup.q_init)
+    tables = {"Q": agent.Q.copy(), "U": agent.U.copy(), "C": agent.C.copy(),
+              "mean": np.zeros_like(agent.Q), "m2": np.zeros_like(agent.Q)}
+    policy = setup.transfer
+    optimal = context.optimal if policy is not None else None
+    res = agent.learn(n, seed=context.seed, transfer=policy, optimal=optimal,
+                      reuse=setup.reuse)
+    state = ri.start_state(None if policy is None else policy.identification, agent.n_ids,
+                           ctx.world.n_actions)
+    ref = ri.run_episodes(ctx.world, ctx.target_percept, *tables.values(),
+                          rng_state(context.seed), context.learner, n, policy, state,
+                          optimal, setup.reuse)
+    return agent, res, ref, tables, state
+
+
+def assert_bit_for_bit(agent, res, ref, tables, state) -> None:
+    for f in ("returns", "lengths", "cut", "advised", "advised_optimal"):
+        np.testing.assert_array_equal(getattr(res, f), getattr(ref, f), err_msg=f)
+    if res.transfer_run is not None:  # without transfer the kernel's level counters are (1,)
+        np.testing.assert_array_equal(res.level_advised, ref.level_advised)
+        np.testing.assert_array_equal(res.level_optimal, ref.level_optimal)
+    for f, got in (("Q", agent.Q), ("U", agent.U), ("C", agent.C), ("mean", agent._mean),
+                   ("m2", agent._m2)):
+        np.testing.assert_array_equal(got, tables[f], err_msg=f)
+    assert [int(v) for v in agent._rng] == ref.rng_state
+    if res.transfer_run is not None:
+        for f, got, want in zip(state._fields, res.transfer_run.state, state, strict=True):
+            np.testing.assert_array_equal(got, want, err_msg=f)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_kernel_equals_reference_bit_for_bit(context, variant):
+    make, required = VARIANTS[variant]
+    setup = make(context.ctx, context.seed)
+    agent, res, ref, tables, state = run_both(context, setup)
+    assert_bit_for_bit(agent, res, ref, tables, state)
+    if setup.transfer is not None:
+        required = required | {"advised"}
+    missing = {e for e in required if not ref.events[e]}
+    assert not missing, f"{variant}: the run never took {missing} ({dict(ref.events)})"
+
+
+@pytest.mark.parametrize("variant", ["localisation", "model-matching", "posterior-sampling"])
+def test_generic_prediction_equals_reference(context, variant, monkeypatch):
+    """With the model's split by reward off (more distinct rewards than the split takes), the
+    kernel's filter runs its loop over every outcome: the same numbers."""
+    monkeypatch.setattr(ident, "MAX_REWARD_CLASSES", 0)
+    setup = CONDITIONS[variant].setup(context.ctx, None)
+    n_actions = context.ctx.world.n_actions
+    assert setup.transfer.identification.kernel_bundle(n_actions).rew.size == 0
+    assert_bit_for_bit(*run_both(context, setup))
+
+
+def test_a_continued_run_equals_the_reference_continued(context):
+    """Two ``learn`` calls of one transfer run (its identification state, the temperature's
+    episode count and the random stream go on) against two reference calls."""
+    ctx = context.ctx
+    policy = TransferPolicy(ctx.hierarchy, identification=_loc(ctx, gate=0.3), fade=True,
+                            handover="explore")
+    agent = QLearner(ctx.world, ctx.target_percept, context.learner, q_init=policy.initial_q())
+    tables = [agent.Q.copy(), agent.U.copy(), agent.C.copy(), np.zeros_like(agent.Q),
+              np.zeros_like(agent.Q)]
+    first = agent.learn(2, seed=context.seed, transfer=policy)
+    second = agent.learn(3, transfer=first.transfer_run)
+    state = ri.start_state(policy.identification, agent.n_ids, ctx.world.n_actions)
+    ref1 = ri.run_episodes(ctx.world, ctx.target_percept, *tables, rng_state(context.seed),
+                           context.learner, 2, policy, state)
+    ref2 = ri.run_episodes(ctx.world, ctx.target_percept, *tables,
+                           np.array(ref1.rng_state, np.uint64), context.learner, 3, policy,
+                           state, counter0=2)
+    np.testing.assert_array_equal(np.concatenate([first.returns, second.returns]),
+                                  np.concatenate([ref1.returns, ref2.returns]))
+    np.testing.assert_array_equal(second.advised, ref2.advised)
+    np.testing.assert_array_equal(agent.Q, tables[0])
+    np.testing.assert_array_equal(agent.C, tables[2])
+    for got, want in zip(second.transfer_run.state, state, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert [int(v) for v in agent._rng] == ref2.rng_state
