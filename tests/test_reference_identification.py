@@ -59,23 +59,31 @@ def case_study(name: str) -> SimpleNamespace:
                            seed=seeds(cfg)[1][0], episodes=EPISODES)
 
 
-def small_world(rng: np.random.Generator, S: int = 8, m: int = 3) -> FiniteWorld:
+def small_world(rng: np.random.Generator, S: int = 8, m: int = 3,
+                unreachable: bool = False) -> FiniteWorld:
     """Random dynamics over S states with the few discrete rewards of the paper's worlds (so
-    that the filter's rewards match), some pairs ending the episode, action noise 0.2."""
-    ns = rng.integers(0, S, (S, m))
+    that the filter's rewards match), some pairs ending the episode, action noise 0.2; with
+    ``unreachable``, state 0 neither starts an episode nor follows any state (so the source
+    never tries it and the filter never gives it mass)."""
+    ns = rng.integers(1 if unreachable else 0, S, (S, m))
     rw = rng.choice([-1.0, -1.0, -5.0, 2.0], (S, m))
     te = rng.random((S, m)) < 0.12
     rw[te] = 10.0
-    return FiniteWorld.from_deterministic(ns, rw, te, rng.dirichlet(np.ones(S)), noise=0.2)
+    start = rng.dirichlet(np.ones(S))
+    if unreachable:
+        start[0] = 0.0
+        start /= start.sum()
+    return FiniteWorld.from_deterministic(ns, rw, te, start, noise=0.2)
 
 
 def small(name: str) -> SimpleNamespace:
     """A small random world; the source learns it with its world states as ids (briefly, so
     that some pairs stay untried), the target sees the states permuted (small-0) or two of
-    them aliased (small-1); a three-level hierarchy of the source's points."""
+    them aliased and state 0 unreachable (small-1); a three-level hierarchy of the source's
+    points."""
     k = int(name.split("-")[1])
-    rng = np.random.default_rng(100 + k)
-    world = small_world(rng)
+    rng = np.random.default_rng(7 + k)
+    world = small_world(rng, unreachable=k == 1)
     cfg = LearnerConfig(max_steps=40)
     src = learn(world, 30, config=cfg, seed=k, record_outcomes=True)
     model = ident.SourceModel.from_outcome_counts(world, np.arange(world.n_states),
@@ -124,18 +132,21 @@ def _scaled(ctx):
 
 EXTRAS = {
     "localisation gate": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(
-        c, gate=0.6))), {"advised", "gate-declined"}),
+        c, gate=0.8))), {"advised", "gate-declined"}),
     "localisation fade": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(c),
                                                         fade=True)), {"advised", "fade-declined"}),
     "localisation untried": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_loc(c), handover="untried")), {"handover"}),
     "localisation kappa eps c0": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(
         c, kappa=0.5, eps=0.2, c0=3.0))), {"advised"}),
+    "localisation emission overflow": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, kappa=200.0, c0=0.01))),
+        {"advised", "emission-fallback"}),
     "localisation beyond H, tau, zero init": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_loc(c), advise_visits=c.hierarchy.n_levels + 3, tau=0.5,
         init="zero")), {"advised"}),
     "posterior-sampling gate fade seed": (lambda c: _run(TransferPolicy(
-        c.hierarchy, identification=_loc(c, sample=True, gate=0.5), fade=True,
+        c.hierarchy, identification=_loc(c, sample=True, gate=0.8), fade=True,
         handover="seed")), {"sampled", "gate-declined", "fade-declined", "handover"}),
     "model-matching sample explore": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_mm(c, sample=True), handover="explore")),

@@ -118,7 +118,10 @@ def evidence(count: float, c0: float, prior_x: float, kappa: float) -> float:
     ``E = 1 + count / (c0 prior(x))``; a fresh pair (count 0) gives no evidence, 1."""
     if count <= 0.0:
         return 1.0
-    return (1.0 + count / (c0 * prior_x)) ** kappa
+    try:
+        return (1.0 + count / (c0 * prior_x)) ** kappa
+    except OverflowError:  # Python raises where the kernel's pow, IEEE's, gives infinity
+        return math.inf
 
 
 def emit(s: int, pred: list[float], fm: FilterModel, state: IdentState,
