@@ -24,6 +24,8 @@ from fconcepts._kernels.identification import (
     IDENT_LOCALISE,
     IDENT_NONE,
     IDENT_SIGNATURE,
+    belief_sample,
+    filter_start,
     filter_step,
     signature_concept,
 )
@@ -129,11 +131,14 @@ def test_advice_bundle_checks_actions_and_query_points():
     arr = three_levels()
     with pytest.raises(InputError, match="the hierarchy has 2 actions, the world 3"):
         TransferPolicy(arr).advice_bundle(world(m=3))
+    with pytest.raises(InputError, match="the hierarchy has 2 actions, the world 1"):
+        TransferPolicy(arr).advice_bundle(world(m=1))
     qq, qu = np.ones((3, 2)), np.zeros((3, 2))
     b = TransferPolicy(arr, query_points=(qq, qu)).advice_bundle(world())
     assert b.query_mode == QUERY_GIVEN
     np.testing.assert_array_equal(b.query_q, qq)
-    for bad in ((np.ones((2, 2)), np.zeros((2, 2))), (qq, np.zeros((3, 1)))):
+    for bad in ((np.ones((2, 2)), np.zeros((2, 2))), (np.ones((4, 2)), np.zeros((4, 2))),
+                (qq, np.zeros((3, 1))), (qq, np.zeros((4, 2)))):
         with pytest.raises(InputError, match=r"query_points must both have shape \(3, 2\)"):
             TransferPolicy(arr, query_points=bad).advice_bundle(world())
 
@@ -148,7 +153,8 @@ def test_start_run_makes_fresh_state_and_checks_a_continued_run():
     np.testing.assert_array_equal(run.initial_q(), arr.action_values[5])
     assert policy.start_run(world(), 4).state.belief is not run.state.belief
     assert run.start_run(world(), 4) is run
-    for w, n in ((world(S=4), 4), (world(), 5), (world(m=3), 4)):  # one mismatch at a time
+    for w, n in ((world(S=4), 4), (world(S=2), 4), (world(), 5), (world(), 3),
+                 (world(m=3), 4), (world(m=1), 4)):  # one mismatch at a time
         with pytest.raises(InputError, match="this transfer run belongs to"):
             run.start_run(w, n)
     plain = TransferPolicy(arr).start_run(world(), 4)
@@ -201,8 +207,9 @@ def test_source_model_from_outcome_counts_reads_the_percept():
     np.testing.assert_array_equal(mod.next, [1, -1, 1])
     np.testing.assert_array_equal(mod.r, [-1.0, 4.0, 0.0])
     np.testing.assert_array_equal(mod.p, [1.0, 0.75, 0.25])
-    with pytest.raises(InputError, match=r"one entry per outcome \(3\)"):
-        SourceModel.from_outcome_counts(w, np.array([0, 1, 1]), np.array([2, 3]))
+    for bad in (np.array([2, 3]), np.array([2, 3, 1, 1])):
+        with pytest.raises(InputError, match=r"one entry per outcome \(3\)"):
+            SourceModel.from_outcome_counts(w, np.array([0, 1, 1]), bad)
 
 
 def test_model_split_by_reward():
@@ -261,7 +268,8 @@ def test_signature_identification_options():
     st = sig.start_state(4, 2)
     assert st.rsum.shape == (4, 2) and st.rsq.shape == (4, 2) and st.belief.size == 0
     for kw, match in (({"level": 0}, "level must lie in 1..2"), ({"level": 3}, "level must"),
-                      ({"noise_var": 0.0}, "noise_var must be positive")):
+                      ({"noise_var": 0.0}, "noise_var must be positive"),
+                      ({"noise_var": -1.0}, "noise_var must be positive")):
         with pytest.raises(InputError, match=match):
             ident.signature_identification(h, chain_model(), **kw)
 
@@ -274,15 +282,19 @@ def test_localisation_prior_options_and_checks():
     assert loc.n_source_states == 3 and ident.Identification().n_source_states == 0
     given = ident.localisation(mod, Q, prior=np.array([1.0, 0.0, 3.0]))
     np.testing.assert_array_equal(given.prior, [0.25, 0.0, 0.75])
+    small = ident.localisation(mod, Q, prior=np.array([0.25, 0.0, 0.25]))
+    np.testing.assert_array_equal(small.prior, [0.5, 0.0, 0.5])
     b = loc.kernel_bundle(2)
     assert b.mode == IDENT_LOCALISE and b.sample and b.gate == 0.3 and b.kappa == 0.5
     np.testing.assert_array_equal(b.src_q, Q)
-    with pytest.raises(InputError, match="another number of actions"):
-        loc.kernel_bundle(3)
+    for m in (1, 3):
+        with pytest.raises(InputError, match="another number of actions"):
+            loc.kernel_bundle(m)
     st = loc.start_state(5, 2)
     assert st.belief.shape == (5, 3) and st.belief_tot.shape == (5,) and st.rsum.size == 0
     assert ident.localisation(mod, Q, c0=0.5, kappa=0.5, eps=0.01).c0 == 0.5
-    for kw in ({"eps": 1.0}, {"eps": 0.0}, {"eps": -0.1}, {"c0": 0.0}, {"kappa": 0.0}):
+    for kw in ({"eps": 1.0}, {"eps": 1.5}, {"eps": 0.0}, {"eps": -0.1}, {"c0": 0.0},
+               {"c0": -1.0}, {"kappa": 0.0}, {"kappa": -1.0}):
         with pytest.raises(InputError, match="need 0 < eps < 1, c0 > 0, kappa > 0"):
             ident.localisation(mod, Q, **kw)
     for gate in (-0.1, 1.1):
@@ -369,20 +381,44 @@ def test_filter_fallback_to_the_prior_keeps_the_emission():
     np.testing.assert_allclose(state.belief[0], [1 / 6, 2 + 5 / 6], rtol=1e-15)
 
 
-def test_query_points_weigh_the_distance_by_their_uncertainty():
-    """Query point q = (1, 0) with u = (0, 100): w = 1 / (u + 1) = (1, 1/101). Concept A =
-    (1, 1) is 1/101 away (the uncertain action barely counts), B = (0.5, 0) is 0.5 away."""
-    c = np.array([[1.0, 1.0], [0.5, 0.0]])
-    arr = Arrays(c, np.zeros((2, 2)), c, np.array([0, 2]), 0)
-    policy = TransferPolicy(arr, query_points=(np.array([[1.0, 0.0]]), np.array([[0.0, 100.0]])))
-    w = world(S=1)
-    advice = policy.advice_bundle(w)
+def two_concepts(delta):
+    """Level 1 of two concepts about the point q = (0.6, 0.8): A = q + (0, 1) differs by 1 in
+    action 1, B = q - (delta, 0) by delta in action 0; both certain (U = 0)."""
+    c = np.array([[0.6, 1.8], [0.6 - delta, 0.8]])
+    return Arrays(c, np.zeros((2, 2)), c, np.array([0, 2]), 0)
+
+
+# With weights w = 1 / (u + 1) of the point, A is w1 away and B delta * w0: A is nearer iff
+# w1 / w0 < delta. With u = (3, 7), w1 / w0 = 4 / 8 = 0.5: A at delta = 0.52, B at 0.45.
+# (1 / (u + 2) makes the ratio 0.56, 1 / (u - 1) 0.33, u + 1 and u + 2 above 1, and a u
+# of U * L instead of U / L 0.43: each changes one of the two answers.)
+@pytest.mark.parametrize("delta, want", [(0.52, 0), (0.45, 1)])
+def test_query_points_weigh_the_distance_by_their_uncertainty(delta, want):
+    policy = TransferPolicy(two_concepts(delta), query_points=(np.array([[0.6, 0.8]]),
+                                                               np.array([[3.0, 7.0]])))
     z = np.zeros((1, 2))
     tables = kb.Tables(z, z, np.zeros((1, 2), np.int64), z, z)
-    assert advising_concept(0, 0, 0, tables, advice, np.empty(2), np.empty(2), np.empty(2)) == 0
-    far = TransferPolicy(arr, query_points=(np.array([[1.0, 0.0]]), np.zeros((1, 2))))
-    assert advising_concept(0, 0, 0, tables, far.advice_bundle(w), np.empty(2), np.empty(2),
-                            np.empty(2)) == 1  # equal weights: B (0.5) is nearer than A (1)
+    got = advising_concept(0, 0, 0, tables, policy.advice_bundle(world(S=1)), np.empty(2),
+                           np.empty(2), np.empty(2))
+    assert got == want
+
+
+@pytest.mark.parametrize("delta, want", [(0.52, 0), (0.45, 1)])
+def test_the_own_point_weighs_the_distance_by_its_uncertainty(delta, want):
+    """The target's own point of Q = (3, 4), U = (15, 35): L = 5, q = (0.6, 0.8), u = U / L =
+    (3, 7) (eq. 6), the weights of the test above."""
+    tables = kb.Tables(np.array([[3.0, 4.0]]), np.array([[15.0, 35.0]]),
+                       np.ones((1, 2), np.int64), np.zeros((1, 2)), np.zeros((1, 2)))
+    advice = TransferPolicy(two_concepts(delta)).advice_bundle(world(S=1))
+    got = advising_concept(0, 0, 0, tables, advice, np.empty(2), np.empty(2), np.empty(2))
+    assert got == want
+
+
+def test_nearest_concept_ties_go_to_the_lowest_row():
+    c = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0]])  # rows 1 and 2 equally near
+    got = nearest_concept(np.array([1.0, 0.0]), np.ones(2), 0, 3, np.ascontiguousarray(c.T),
+                          np.ones((2, 3)), np.empty(3))
+    assert got == 1
 
 
 @pytest.mark.parametrize("u, want", [(-1.0, [0.25 * 1 + 0.75 * 3]), (0.0, [1.0]),
@@ -413,6 +449,9 @@ def test_documented_defaults():
     assert (sig.sig_level, sig.noise_var) == (1, 1.0)
     assert ident.abstract_model(h, mod)[0].n_states == 2  # level 1's two concepts
     assert ident.model_matching(h, mod, np.zeros((3, 2))).prior.size == 2
+    for mode in (IDENT_NONE, 3):  # the lookup, or a mode this version does not know
+        st = ident.Identification(mode).start_state(4, 2)
+        assert st.rsum.size == 0 and st.belief.size == 0 and st.belief_tot.size == 0
     got, want = ident.Identification().kernel_bundle(2), kb.no_identification(2)
     for f in want._fields:
         g, w = getattr(got, f), getattr(want, f)
@@ -430,16 +469,18 @@ def test_nearest_concept_keeps_differences_below_one():
 
 def test_signature_clamps_a_spread_rounded_below_zero_to_zero():
     """Three rewards of 0.1: rsq / n - rbar^2 rounds below 0, and counts as 0. Concepts A (v =
-    1) and B (v = 2, log prior one higher): with s2 = 0, A wins (0 > 1 - 1.5 log 2); a spread
-    of 1 would make B win."""
+    1) and B (v = 2): ll_A = lp_A - 1.5 s2, ll_B = lp_B - 1.5 (log 2 + s2 / 2). With s2 = 0
+    and log priors (0, 1), A wins (0 > -0.04), where a spread of +1 would make B win; with
+    (0, 1.3), B wins (0.26 > 0), where a spread of -1 would make A win."""
     rsum, rsq = np.array([[0.1 + 0.1 + 0.1]]), np.array([[0.01 + 0.01 + 0.01]])
     assert rsq[0, 0] / 3 - (rsum[0, 0] / 3) ** 2 < 0.0
-    sig = ident.Identification(IDENT_SIGNATURE, noise_var=1.0, sig_mean=np.full((2, 1), 0.1),
-                               sig_var=np.array([[0.0], [1.0]]),
-                               sig_logprior=np.array([0.0, 1.0]))
     state = kb.IdentState(rsum, rsq, np.zeros((0, 0)), np.zeros(0))
-    C = np.array([[3]])
-    assert signature_concept(0, C, state, 0, 2, sig.kernel_bundle(1)) == 0
+    for lp_b, want in ((1.0, 0), (1.3, 1)):
+        sig = ident.Identification(IDENT_SIGNATURE, noise_var=1.0,
+                                   sig_mean=np.full((2, 1), 0.1),
+                                   sig_var=np.array([[0.0], [1.0]]),
+                                   sig_logprior=np.array([0.0, lp_b]))
+        assert signature_concept(0, np.array([[3]]), state, 0, 2, sig.kernel_bundle(1)) == want
 
 
 def test_advice_is_scored_in_a_one_state_world():
@@ -452,3 +493,130 @@ def test_advice_is_scored_in_a_one_state_world():
         optimal=np.array([[True, False]]))
     assert res.advised[0] == 1 and res.advised_optimal[0] == 1
     np.testing.assert_array_equal(res.level_optimal, [0, 1])
+
+
+def test_source_model_normalises_fractional_counts():
+    """Counts need not be integers (the abstract model pools p x visits): 0.25 and 0.25 of
+    one pair are probabilities 1/2 each."""
+    mod = SourceModel.from_log([0, 0], [0, 0], [0, 1], [-1.0, -1.0], [0.25, 0.25], 2, 1)
+    np.testing.assert_array_equal(mod.p, [0.5, 0.5])
+    np.testing.assert_array_equal(mod.visits, [[0.5], [0.0]])
+
+
+def test_signature_weighs_the_spread_of_the_rewards():
+    """Rewards -1 and 3 in (s, a): mean 1, spread 4. Concepts of mean 1: A with no spread (v =
+    1), B with spread 3 (v = 4). The spread makes B likelier: -(log 4 + 4 / 4) > -(0 + 4 / 1);
+    without it A would win (0 > -log 4)."""
+    state = kb.IdentState(np.array([[2.0]]), np.array([[10.0]]), np.zeros((0, 0)), np.zeros(0))
+    sig = ident.Identification(IDENT_SIGNATURE, noise_var=1.0, sig_mean=np.ones((2, 1)),
+                               sig_var=np.array([[0.0], [3.0]]), sig_logprior=np.zeros(2))
+    assert signature_concept(0, np.array([[2]]), state, 0, 2, sig.kernel_bundle(1)) == 1
+
+
+def test_source_model_merges_repeats_in_any_pair():
+    """Pair (1, 0) seen twice going to 0 with -1 (counts 1 and 3) and once to 1 with -1."""
+    mod = SourceModel.from_log([0, 1, 1, 1], [0, 0, 0, 0], [1, 0, 0, 1], [2.0, -1.0, -1.0, -1.0],
+                               [2, 1, 3, 4], 2, 1)
+    np.testing.assert_array_equal(mod.off, [0, 1, 3])
+    np.testing.assert_array_equal(mod.next, [1, 0, 1])
+    np.testing.assert_array_equal(mod.p, [1.0, 0.5, 0.5])
+
+
+def test_model_matching_prior_counts_a_state_tried_once():
+    """An abstract state tried once has prior mass like one tried often."""
+    mod = SourceModel.from_log([0, 1], [0, 0], [1, 0], [-1.0, -1.0], [5, 1], 2, 1)
+    mm = ident.model_matching(hierarchy([[0], [1]]), mod, np.zeros((2, 1)))
+    np.testing.assert_array_equal(mm.prior, [0.5, 0.5])
+
+
+def test_emission_is_tempered_by_kappa():
+    """Fresh start with soft counts [0, 2] of id 0 (c0 = 1, prior 1/2 each): E = [1, 5];
+    kappa = 2 weighs the start by E^2 = [1, 25]."""
+    mod = SourceModel.from_log([0, 1], [0, 0], [0, 1], [-1.0, 1.0], [3, 2], 2, 1)
+    loc = ident.localisation(mod, np.zeros((2, 1)), c0=1.0, kappa=2.0)
+    bundle, state = loc.kernel_bundle(1), loc.start_state(1, 1)
+    state.belief[0] = [0.0, 2.0]
+    filt = np.empty(2)
+    filter_start(0, bundle, state, filt)
+    np.testing.assert_allclose(filt, [1 / 26, 25 / 26], rtol=1e-15)
+
+
+@pytest.mark.parametrize("b, u, x", [
+    ([0.3, 0.3], 0.9, 1),  # the total falls short of u: the last state, which has mass
+    ([0.5, 0.0, 0.0], 0.9, 0),  # ... or the last one before it with mass
+])
+def test_posterior_sampling_beyond_the_total_takes_the_last_state_with_mass(b, u, x):
+    src_q = np.arange(len(b), dtype=float)[:, None]
+    out = np.empty(1)
+    belief_sample(np.array(b), src_q, out, u)
+    assert out[0] == x
+
+
+def test_signature_weighs_a_spread_below_one():
+    """Rewards 1 +- sqrt(1/2) (rsum 2, rsq 3): spread 1/2. A (v = 1) and B (v = 4), log priors
+    0 and 1.2: ll_A - ll_B = -1.2 + log 4 - (1 - 1/4) s2 = -0.19 at s2 = 1/2 (B), +0.19 at
+    s2 = 0 (A)."""
+    state = kb.IdentState(np.array([[2.0]]), np.array([[3.0]]), np.zeros((0, 0)), np.zeros(0))
+    sig = ident.Identification(IDENT_SIGNATURE, noise_var=1.0, sig_mean=np.ones((2, 1)),
+                               sig_var=np.array([[0.0], [3.0]]),
+                               sig_logprior=np.array([0.0, 1.2]))
+    assert signature_concept(0, np.array([[2]]), state, 0, 2, sig.kernel_bundle(1)) == 1
+
+
+def test_rewards_half_a_unit_apart_are_different_rewards():
+    """x0 gives -1, x1 gives -0.5 (one action, self-loops): seeing -1 predicts x0 only."""
+    mod = SourceModel.from_log([0, 1], [0, 0], [0, 1], [-1.0, -0.5], [1, 1], 2, 1)
+    loc = ident.localisation(mod, np.zeros((2, 1)), eps=0.1)
+    bundle, state = loc.kernel_bundle(1), loc.start_state(1, 1)
+    filt = np.array([0.5, 0.5])
+    filter_step(filt, 0, -1.0, 0, 1, bundle, state, np.empty(2))
+    np.testing.assert_allclose(filt, [0.95, 0.05], rtol=1e-15)
+
+
+def uniform_filter_run(gate, src_q):
+    """A one-state target whose filter over two self-looping source states stays (1/2, 1/2)
+    (the same reward -1 everywhere); advised steps of 6 with this gate."""
+    mod = SourceModel.from_log([0, 1], [0, 0], [0, 1], [-1.0, -1.0], [1, 1], 2, 2)
+    w = FiniteWorld.from_deterministic(np.zeros((1, 2), int), -np.ones((1, 2)),
+                                       np.zeros((1, 2), bool), np.ones(1))
+    arr = Arrays(np.eye(2), np.zeros((2, 2)), np.eye(2), np.array([0, 2]), 0)
+    loc = ident.localisation(mod, np.array(src_q), gate=gate)
+    policy = TransferPolicy(arr, identification=loc, advise_visits=100)
+    return QLearner(w, config=LearnerConfig(max_steps=6)).learn(1, seed=0,
+                                                               transfer=policy).advised[0]
+
+
+def test_gate_counts_the_first_greedy_action_of_a_tie():
+    """Source values (1, 1) (a tie: greedy action 0) and (0, 1) (action 1): each greedy action
+    has mass 1/2, so a gate of 1/2 advises (at the gate, not only above it) and 0.75 never."""
+    src_q = [[1.0, 1.0], [0.0, 1.0]]
+    assert uniform_filter_run(0.5, src_q) == 6
+    assert uniform_filter_run(0.75, src_q) == 0
+    assert uniform_filter_run(0.75, [[0.0, 1.0], [0.0, 1.0]]) == 6  # both agree: mass 1
+
+
+def test_tied_advised_values_score_their_first_best_action():
+    w = FiniteWorld.from_outcomes([[[(1.0, 0, 1.0, False)], [(1.0, 0, 0.0, False)]]], [1.0])
+    av = np.array([[1.0, 1.0]])
+    arr = Arrays(av, np.zeros((1, 2)), av, np.array([0, 1]), 0)
+    for optimal, good in (([True, False], 1), ([False, True], 0)):
+        res = QLearner(w, config=LearnerConfig(max_steps=1)).learn(
+            1, seed=0, transfer=TransferPolicy(arr), optimal=np.array([optimal]))
+        assert res.advised[0] == 1 and res.advised_optimal[0] == good
+
+
+def test_localisation_prior_of_one_or_no_tried_state():
+    one = SourceModel.from_log([1], [0], [1], [-1.0], [2], 3, 1)
+    np.testing.assert_array_equal(ident.localisation(one, np.zeros((3, 1))).prior, [0, 1, 0])
+    none = SourceModel.from_log([], [], [], [], [], 2, 1)
+    np.testing.assert_array_equal(ident.localisation(none, np.zeros((2, 1))).prior, [0, 0])
+
+
+def test_abstract_model_numbers_loose_states_apart():
+    """One concept {0} at level 1; states 1 and 2 are no concept's: abstract states 1 and 2.
+    State 1 goes to state 0 (abstract 0), state 2 to state 1 (abstract 1)."""
+    mod = SourceModel.from_log([1, 2], [0, 0], [0, 1], [-1.0, -2.0], [1, 1], 3, 1)
+    abs_model, label = ident.abstract_model(hierarchy([[0]]), mod)
+    np.testing.assert_array_equal(label, [0, 1, 2])
+    np.testing.assert_array_equal(abs_model.off, [0, 0, 1, 2])
+    np.testing.assert_array_equal(abs_model.next, [0, 1])

@@ -2,8 +2,8 @@
 
 Usage: ``python benchmarks/mutation/report.py OUT SESSION...``. Reads the shards' sessions,
 classifies each surviving mutant as equivalent or left by ``equivalent.toml`` (matched on the
-module, the operator and the mutated source line; the reason is written beside it), and
-writes ``OUT/survivors.md`` (every survivor with its diff) and ``OUT/summary.json``. The score
+module, the operator, the source line and the mutated line; the reason is written beside it),
+and writes ``OUT/survivors.md`` (every survivor with its diff) and ``OUT/summary.json``. The score
 is ``killed / (run - equivalent)``: a mutant is killed when the tests fail or time out.
 """
 
@@ -21,18 +21,23 @@ from cosmic_ray.work_item import TestOutcome, WorkerOutcome
 HERE = Path(__file__).resolve().parent
 
 
-def mutated_line(diff: str) -> str:
-    """The original text of the line a mutant changed (its diff's first removed line)."""
+def changed_lines(diff: str) -> tuple[str, str]:
+    """The original and the mutated text of the line a mutant changed (stripped)."""
+    old = new = ""
     for line in diff.splitlines():
-        if line.startswith("-") and not line.startswith("---"):
-            return line[1:].strip()
-    return ""
+        if line.startswith("-") and not line.startswith("---") and not old:
+            old = line[1:].strip()
+        elif line.startswith("+") and not line.startswith("+++") and not new:
+            new = line[1:].strip()
+    return old, new
 
 
-def classify(mutation, line: str, known: list[dict]) -> dict | None:
+def classify(mutation, lines: tuple[str, str], known: list[dict]) -> dict | None:
+    """The entry of ``equivalent.toml`` for a surviving mutant: the same module, operator,
+    original line and, if the entry gives one, mutated line."""
     for k in known:
         if (k["module"] == str(mutation.module_path) and k["operator"] == mutation.operator_name
-                and k["line"] == line):
+                and k["line"] == lines[0] and k.get("mutant", lines[1]) == lines[1]):
             return k
     return None
 
@@ -52,8 +57,7 @@ def main(out: str, sessions: list[str]) -> None:
                     continue
                 counts["run"] += 1
                 if result.test_outcome == TestOutcome.SURVIVED:
-                    line = mutated_line(result.diff or "")
-                    k = classify(mutation, line, known)
+                    k = classify(mutation, changed_lines(result.diff or ""), known)
                     counts["equivalent" if k and k["kind"] == "equivalent" else "left"] += 1
                     per_module[str(mutation.module_path)] += 1
                     survivors.append((mutation, result, k))
