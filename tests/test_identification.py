@@ -293,3 +293,27 @@ def test_localisation_needs_the_model_and_checks_parameters(grid):
                        ctx.source_percept, ctx.target_percept)
     with pytest.raises(Exception, match="empirical model"):
         CONDITIONS["localisation"].setup(bare, None)
+
+
+@pytest.mark.xfail(raises=ZeroDivisionError, strict=True,
+                   reason="known bug, docs/mutation.md: the emission divides by c0 prior(x), "
+                          "0 for a source state the model reaches but the source never tried")
+def test_a_source_state_reached_but_never_tried_keeps_the_filter_running():
+    """The source went 0 -> 1 and its episode was cut there: state 1 has no prior mass but the
+    model predicts it. The target's filter then gives it mass, and the next emission of an id
+    with soft counts of state 1 divides by c0 x 0 (with numba's JIT: ZeroDivisionError)."""
+    from fconcepts.hierarchy import HierarchyArrays
+    from fconcepts.learning import LearnerConfig
+    from fconcepts.transfer import TransferPolicy
+    from fconcepts.worlds import FiniteWorld
+
+    model = SourceModel.from_log([0], [0], [1], [-1.0], [5], 2, 1)
+    loc = localisation(model, np.zeros((2, 1)))
+    assert loc.prior.tolist() == [1.0, 0.0]
+    world = FiniteWorld.from_deterministic(np.array([[1], [0]]), -np.ones((2, 1)),
+                                           np.zeros((2, 1), bool), np.array([1.0, 0.0]))
+    one = np.ones((1, 1))
+    arrays = HierarchyArrays(one, np.zeros((1, 1)), one, np.array([0, 1]), 0)
+    res = QLearner(world, config=LearnerConfig(max_steps=6)).learn(
+        2, seed=0, transfer=TransferPolicy(arrays, identification=loc))
+    assert np.all(np.isfinite(res.transfer_run.state.belief))
