@@ -295,13 +295,11 @@ def test_localisation_needs_the_model_and_checks_parameters(grid):
         CONDITIONS["localisation"].setup(bare, None)
 
 
-@pytest.mark.xfail(raises=ZeroDivisionError, strict=True,
-                   reason="known bug, docs/mutation.md: the emission divides by c0 prior(x), "
-                          "0 for a source state the model reaches but the source never tried")
 def test_a_source_state_reached_but_never_tried_keeps_the_filter_running():
     """The source went 0 -> 1 and its episode was cut there: state 1 has no prior mass but the
-    model predicts it. The target's filter then gives it mass, and the next emission of an id
-    with soft counts of state 1 divides by c0 x 0 (with numba's JIT: ZeroDivisionError)."""
+    model predicts it. The target's filter then gives it mass; the emission of an id with soft
+    counts of state 1 must not divide by c0 x 0 (it did, docs/mutation.md: with numba's JIT a
+    ZeroDivisionError): a state outside the prior's support gives no evidence."""
     from fconcepts.hierarchy import HierarchyArrays
     from fconcepts.learning import LearnerConfig
     from fconcepts.transfer import TransferPolicy

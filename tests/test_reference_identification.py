@@ -131,6 +131,10 @@ def _scaled(ctx):
 
 
 EXTRAS = {
+    "oracle-state seed, sampling, gate": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=ident.oracle_state(_loc(c, sample=True, gate=0.5),
+                                                       c.source_percept),
+        handover="seed")), {"oracle_state", "sampled", "handover"}),
     "localisation gate": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(
         c, gate=0.8))), {"advised", "gate-declined"}),
     "localisation fade": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(c),
@@ -172,6 +176,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "pi-reuse": {"reused"}, "reward-signature": {"signature"},
     "posterior-sampling": {"sampled"}, "localisation-handover": {"handover"},
     "localisation-explore": {"handover"}, "scaled-handover": {"handover"},
+    "oracle-state": {"oracle_state"}, "oracle-state-short": {"oracle_state"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

@@ -115,8 +115,9 @@ class FilterModel(NamedTuple):
 
 def evidence(count: float, c0: float, prior_x: float, kappa: float) -> float:
     """``E(x, s)^kappa`` of an id whose soft count of source state x is ``count``:
-    ``E = 1 + count / (c0 prior(x))``; a fresh pair (count 0) gives no evidence, 1."""
-    if count <= 0.0:
+    ``E = 1 + count / (c0 prior(x))``; a fresh pair (count 0) gives no evidence, 1, and so
+    does a source state outside the prior's support (prior 0, where E is undefined)."""
+    if count <= 0.0 or prior_x <= 0.0:
         return 1.0
     try:
         return (1.0 + count / (c0 * prior_x)) ** kappa
@@ -262,6 +263,16 @@ class Advisor:
         self.greedy = greedy_actions(self.ident.src_q) if self.gate > 0.0 else []
         self.fm = FilterModel.of(self.ident) if self.localise else None
         self.filt: list[float] = []
+        # oracle-state (known mapping): the belief is the point mass on the true source state
+        truth = None if self.ident is None else self.ident.truth
+        self.truth = None if truth is None else [int(x) for x in truth]
+
+    def believe(self, s_w: int) -> list[float]:
+        """oracle-state's belief in world state ``s_w``: all mass on its source state."""
+        self.events["oracle_state"] += 1
+        filt = [0.0] * len(self.fm.prior)
+        filt[self.truth[s_w]] = 1.0
+        return filt
 
     def level(self, M: int) -> int:
         """The level the paper's lookup reads for a state visited M times."""
@@ -356,7 +367,8 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
         s_w = reset(start, rng)
         s = int(percept[s_w])
         if adv.localise:
-            adv.filt = filter_start(s, adv.fm, state, events)
+            adv.filt = adv.believe(s_w) if adv.truth is not None else \
+                filter_start(s, adv.fm, state, events)
         ret, steps, advised, good, cut = 0.0, 0, 0, 0, True
         psi = 0.0 if reuse is None else float(reuse.psi)
         while steps < cfg.max_steps:
@@ -387,7 +399,8 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
             if adv.handover != "off" and M < adv.n and n == adv.n:  # the advice of s ends
                 adv.hand_over(s, s_w, Q, U, C)
             if adv.localise and not done:
-                adv.filt = filter_step(adv.filt, a, r, s2, adv.fm, state, events)
+                adv.filt = adv.believe(s2_w) if adv.truth is not None else \
+                    filter_step(adv.filt, a, r, s2, adv.fm, state, events)
             ret += r
             steps += 1
             if reuse is not None:

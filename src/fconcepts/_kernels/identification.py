@@ -31,14 +31,16 @@ def _emit_and_record(s, pred, prior, counts, tot, c0, kappa, filt):
     ``E[x, s] = P(x | s) / P(x)``, the id's evidence for source state ``x``, with the
     smoothed estimate ``P(x | s) = (counts[s, x] + c0 prior[x]) / (tot[s] + c0)`` from the soft
     counts of the id's past filtered visits (online EM); up to a constant
-    ``E = 1 + counts[s, x] / (c0 prior[x])``. A fresh id gives no evidence (E = 1).
+    ``E = 1 + counts[s, x] / (c0 prior[x])``. A fresh id gives no evidence (E = 1), and
+    neither does a source state outside the prior's support (prior 0: a state the source's
+    model leads into but the source never acted in, where the ratio is undefined).
     """
     n_x = filt.shape[0]
     total = 0.0
     for x in range(n_x):
         w = pred[x]
-        if w > 0.0 and counts[s, x] > 0.0:
-            e = 1.0 + counts[s, x] / (c0 * prior[x])
+        if w > 0.0 and counts[s, x] > 0.0 and prior[x] > 0.0:  # no evidence outside the
+            e = 1.0 + counts[s, x] / (c0 * prior[x])  # prior's support (E undefined there)
             w *= e if kappa == 1.0 else e ** kappa
         filt[x] = w
         total += w
