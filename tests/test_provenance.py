@@ -127,7 +127,8 @@ def test_the_digest_covers_the_kernels_and_what_they_depend_on_not_the_cli():
                  "worlds/maps/default.txt"):
         assert name in files, name
     for name in ("cli.py", "cli_protocol.py", "cli_reproduce.py", "__main__.py", "plots.py",
-                 "report.py", "worlds/render.py", "bench/bench_learning.py", "reference.py"):
+                 "report.py", "worlds/render.py", "bench/bench_learning.py", "reference.py",
+                 "reference_identification.py"):
         assert name not in files, name
     assert all("__pycache__" not in f for f in files)
 

@@ -50,7 +50,7 @@ NUMERIC_DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium")
 #: use. Everything else, the kernels and every module they or the runs depend on, counts;
 #: ``tests/test_provenance.py`` checks that no counted module imports a left-out one at its
 #: top level.
-EXCLUDED = ("cli.py", "cli_*.py", "__main__.py", "plots.py", "report.py", "reference.py",
+EXCLUDED = ("cli.py", "cli_*.py", "__main__.py", "plots.py", "report.py", "reference*.py",
             "worlds/render.py", "bench/*")
 
 #: Package data that can enter a number (the built-in maps, the example points): digested
