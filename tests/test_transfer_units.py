@@ -3,6 +3,7 @@
 with the reference cannot see, because the kernel and the reference read the same wrapper
 output. Written for the mutation check (docs/mutation.md); fast with numba's JIT disabled."""
 
+import dataclasses
 from types import SimpleNamespace
 from typing import NamedTuple
 
@@ -620,3 +621,22 @@ def test_abstract_model_numbers_loose_states_apart():
     np.testing.assert_array_equal(label, [0, 1, 2])
     np.testing.assert_array_equal(abs_model.off, [0, 0, 1, 2])
     np.testing.assert_array_equal(abs_model.next, [0, 1])
+
+
+def test_oracle_state_checks_its_inputs():
+    """oracle_state: a localisation only, and a source id in the model for every world state."""
+    from fconcepts.identification import localisation, oracle_state
+
+    model = SourceModel.from_log([0, 1], [0, 0], [1, -1], [-1.0, 0.0], [3, 2], 2, 1)
+    loc = localisation(model, np.zeros((2, 1)))
+    ok = oracle_state(loc, np.array([1, 0, 1]))
+    assert ok.truth.tolist() == [1, 0, 1] and ok.mode == loc.mode and loc.truth is None
+    assert oracle_state(loc, np.array([0])).truth.tolist() == [0]  # one world state is enough
+    assert oracle_state(loc, np.array([1, 1])).truth.tolist() == [1, 1]  # not every id used
+    for bad in (np.array([[0, 1]]), np.array([], np.int64), np.array([0, -1]),
+                np.array([0, 2])):
+        with pytest.raises(InputError, match="source_percept must map every world state"):
+            oracle_state(loc, bad)
+    for mode in (IDENT_NONE, IDENT_SIGNATURE):
+        with pytest.raises(InputError, match="needs a localisation"):
+            oracle_state(dataclasses.replace(loc, mode=mode), np.array([0, 1]))

@@ -22,6 +22,7 @@ IDENTIFICATION = [
     "test_posterior_sampling_never_draws_a_state_without_mass",
     "test_signature_picks_the_concept_whose_rewards_match",
     "test_abstract_model_pools_the_concepts_outcomes",
+    "test_a_source_state_reached_but_never_tried_keeps_the_filter_running",
 ]
 LEARNING = [
     "test_transfer_kernel_matches_reference_bit_for_bit",
