@@ -634,7 +634,7 @@ def test_oracle_state_checks_its_inputs():
     assert oracle_state(loc, np.array([0])).truth.tolist() == [0]  # one world state is enough
     assert oracle_state(loc, np.array([1, 1])).truth.tolist() == [1, 1]  # not every id used
     for bad in (np.array([[0, 1]]), np.array([], np.int64), np.array([0, -1]),
-                np.array([0, 2])):
+                np.array([0, 2]), np.array([0, 3])):
         with pytest.raises(InputError, match="source_percept must map every world state"):
             oracle_state(loc, bad)
     for mode in (IDENT_NONE, IDENT_SIGNATURE):
