@@ -1,7 +1,6 @@
 """The learner (SPEC 2) and the transfer schedule (SPEC 7) against closed forms and the
 pure-Python reference in :mod:`fconcepts.reference`."""
 
-from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from hypothesis import strategies as st
 from fconcepts import reference
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.errors import InputError
+from fconcepts.hierarchy import HierarchyArrays
 from fconcepts.identification import SourceModel, localisation
 from fconcepts.learning import (
     LearnerConfig,
@@ -54,12 +54,7 @@ def random_world(seed, S=6, m=3, noise=0.2):
     return FiniteWorld.from_deterministic(ns, rw, te, rng.dirichlet(np.ones(S)), noise=noise)
 
 
-class Arrays(NamedTuple):
-    center_q: np.ndarray
-    center_u: np.ndarray
-    action_values: np.ndarray
-    level_offsets: np.ndarray
-    top: int
+Arrays = HierarchyArrays  # the flat form the transfer kernel reads
 
 
 def test_q_converges_to_closed_form_optimum():

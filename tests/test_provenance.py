@@ -330,7 +330,7 @@ def test_other_versions_are_refused(capsys, tmp_path, monkeypatch, name, value):
     folder = tmp_path / "gridworld"
     before = snapshot(folder)
     real = provenance.versions()
-    monkeypatch.setattr(provenance, "versions", lambda: {**real, name: value})
+    monkeypatch.setattr(provenance, "versions", lambda extra=(): {**real, name: value})
     code, err = reproduce(capsys, *args)
     assert_refused(code, err, f"were produced with another {name} (stored {real[name]}, now "
                               f"{value})")

@@ -5,7 +5,6 @@ output. Written for the mutation check (docs/mutation.md); fast with numba's JIT
 
 import dataclasses
 from types import SimpleNamespace
-from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -31,18 +30,13 @@ from fconcepts._kernels.identification import (
     signature_concept,
 )
 from fconcepts.errors import InputError
+from fconcepts.hierarchy import HierarchyArrays
 from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner
 from fconcepts.transfer import PolicyReuse, TransferPolicy
 from fconcepts.worlds import FiniteWorld
 
-
-class Arrays(NamedTuple):
-    center_q: np.ndarray
-    center_u: np.ndarray
-    action_values: np.ndarray
-    level_offsets: np.ndarray
-    top: int
+Arrays = HierarchyArrays  # the flat form the transfer kernel reads
 
 
 def three_levels(m=2):

@@ -115,13 +115,13 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
                                             title=f"{result.config.spec.name}: first 50 episodes"),
                           folder / "curves_all_first50.png")]
     cfg = result.config
+    chosen = [f"- Chosen by looking at results: {c}." for c in cfg.chosen_lines()]
     lines = [
         f"# {cfg.spec.name}: conditions compared", "",
         f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition; {cfg.seeds_line()}."
         " Each cell: value [bootstrap 95 % CI over runs] (p-value against `none`; for "
         "advice_quality against `shuffled`).", "",
-        *[f"- Chosen by looking at results: {c}." for c in cfg.chosen_lines()],
-        *([""] if cfg.chosen_lines() else []),
+        *chosen, *([""] if chosen else []),
         *metric_table(rows, conditions), "",
         *([] if BASELINE in conditions else [
             f"`{BASELINE}` did not run in these paired runs: the metrics against it "

@@ -200,10 +200,11 @@ def input_digests(cfg: ProtocolConfig) -> dict[str, str]:
 
 # -- the record --------------------------------------------------------------------------------
 
-def versions() -> dict[str, str]:
-    """fconcepts, Python and :data:`NUMERIC_DEPENDENCIES` with their versions."""
+def versions(extra: tuple[str, ...] = ()) -> dict[str, str]:
+    """fconcepts, Python and :data:`NUMERIC_DEPENDENCIES` (then ``extra``) with their
+    versions ("missing" for a package not installed)."""
     out = {"fconcepts": __version__, "python": platform.python_version()}
-    for name in NUMERIC_DEPENDENCIES:
+    for name in (*NUMERIC_DEPENDENCIES, *extra):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

@@ -18,18 +18,15 @@ from __future__ import annotations
 import json
 import logging
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
 from fconcepts import cases, provenance
-from fconcepts._version import __version__
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import (
     RUN_FIELDS,
@@ -53,18 +50,10 @@ log = logging.getLogger(__name__)
 #: layout 1 cannot be checked against the code, so it is refused too.
 LAYOUT = 2
 
-_DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium", "matplotlib")
-
-
 def versions() -> dict[str, str]:
-    """Versions of Python, fconcepts and its dependencies."""
-    out = {"python": platform.python_version(), "fconcepts": __version__}
-    for name in _DEPENDENCIES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "missing"
-    return out
+    """Versions of Python, fconcepts and its dependencies: the provenance record's, and
+    matplotlib (it only draws, so it does not enter the provenance check)."""
+    return provenance.versions(extra=("matplotlib",))
 
 
 @dataclass
