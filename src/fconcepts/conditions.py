@@ -336,3 +336,22 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),
 }
 
+
+#: The controls: conditions that change what the target does without carrying the source's
+#: knowledge of the task (``shuffled`` keeps the hierarchy's shape with its values permuted;
+#: the exploration-only controls change only how the target explores).
+CONTROLS = ("shuffled", "optimistic", "count-bonus")
+#: The groups of :func:`group`, in the order the figures and tables show them.
+GROUPS = ("baseline", "mapping-free", "known-mapping", "control")
+
+
+def group(name: str) -> str:
+    """The group of a condition: ``baseline`` (``none``), ``known-mapping`` (it reads the true
+    state mapping: a reference, never the method), ``control`` (:data:`CONTROLS`) or
+    ``mapping-free`` (the paper's method, its ablations and the identification methods)."""
+    require(name in CONDITIONS, f"unknown condition {name!r}; known: {', '.join(CONDITIONS)}")
+    if name == "none":
+        return "baseline"
+    if CONDITIONS[name].uses_mapping:
+        return "known-mapping"
+    return "control" if name in CONTROLS else "mapping-free"
