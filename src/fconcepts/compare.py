@@ -2,26 +2,59 @@
 
 Runs the protocol of :mod:`fconcepts.reproduce` with the chosen conditions (resumable, paired
 runs), then writes into the case's folder ``metrics.csv`` (columns ``case, condition, metric,
-value, ci_low, ci_high, p_value``), ``compare.md`` (the metric table, advice quality per level,
-what each condition is) and ``curves_all.png`` (all conditions' learning curves).
+value, ci_low, ci_high, p_value, p_holm, ci_method``), ``compare.md`` (the paired tables of
+differences to ``none``, non-inferiority, times, advice quality per level, what each condition
+is) and the learning-curve figures.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
 
-from fconcepts.conditions import CONDITIONS
+from fconcepts import statistics as st
+from fconcepts.conditions import CONDITIONS, EXPLORATION, GROUPS, group, uses_source
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.io import atomic_write_text
-from fconcepts.metrics import PAPER_LEVELS, Metric, transfer_metrics
+from fconcepts.metrics import FINAL_EPISODES, JUMPSTART_EPISODES, PAPER_LEVELS, SMOOTHING, Metric
+from fconcepts.transfer_metrics import (
+    MARGINS,
+    NONINFERIORITY_CONFIDENCE,
+    PLANNED,
+    TOTAL_TIME_LEVELS,
+    YARDSTICK,
+    transfer_metrics,
+)
 
 BASELINE = "none"  # the condition every difference is measured against
 NOT_MEASURED = "not measured"
-CSV_COLUMNS = ("case", "condition", "metric", "value", "ci_low", "ci_high", "p_value")
-TABLE_METRICS = ("jumpstart", "asymptotic", "total_reward", "transfer_ratio", "time_to_50",
-                 "time_to_90", "final_greedy", "advice_quality")
+CSV_COLUMNS = ("case", "condition", "metric", "value", "ci_low", "ci_high", "p_value", "p_holm",
+               "ci_method")
+#: The main table: paired differences to ``none`` (effect sizes with their intervals).
+DIFFERENCE_METRICS = ("jumpstart", "jumpstart_improvement", "total_reward_gain",
+                      "final_performance_diff", "final_greedy_success_diff", "jumpstart_ratio")
+TIME_METRICS = ("time_to_50", "time_to_50_runs", "time_to_50_runs_diff", "time_to_90",
+                "time_to_90_runs", "time_to_90_runs_diff", "total_time_90_diff")
+OWN_METRICS = ("final_performance", "total_reward", "final_greedy", "final_greedy_success",
+               "advice_quality")
+LABELS = {
+    "jumpstart": "jumpstart", "jumpstart_improvement": "P(jumpstart > none)",
+    "total_reward_gain": "total reward gain", "final_performance_diff": "final perf. diff",
+    "final_greedy_success_diff": "greedy success diff",
+    "jumpstart_ratio": f"jumpstart / `{YARDSTICK}`'s",
+    "time_to_50": "50 %: curve", "time_to_50_runs": "50 %: runs (KM)",
+    "time_to_50_runs_diff": "50 %: runs diff", "time_to_90": "90 %: curve",
+    "time_to_90_runs": "90 %: runs (KM)", "time_to_90_runs_diff": "90 %: runs diff",
+    "total_time_90_diff": "total time to 90 %: diff (steps)",
+    "final_performance": f"final perf. (last {FINAL_EPISODES})", "total_reward": "total reward",
+    "final_greedy": "final greedy return", "final_greedy_success": "final greedy success",
+    "advice_quality": "advice quality",
+}
+_AGAINST_BASELINE = (*DIFFERENCE_METRICS, *(m for m in TIME_METRICS if m.endswith("diff")))
+_FRACTIONS = ("transfer_ratio", "advice_quality", "jumpstart_improvement", "jumpstart_ratio",
+              "final_greedy_success", "final_greedy_success_diff")
 
 
 def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
@@ -32,8 +65,21 @@ def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
               for c, d in data.items() if d["advised"].sum() > 0}
     greedy = {c: (d["greedy_return"][:, 0], d["greedy_success"][:, 0])
               for c, d in data.items() if "greedy_return" in d}
+    lengths = {c: d["lengths"] for c, d in data.items()}
     return transfer_metrics(result.config.spec.name, returns, advice, greedy, baseline=BASELINE,
-                            n_resamples=n_resamples, seed=result.config.seeds.bootstrap())
+                            n_resamples=n_resamples, seed=result.config.seeds.bootstrap(),
+                            lengths=lengths, source_steps=source_steps(result.source),
+                            uses_source=_uses_source, controls=EXPLORATION)
+
+
+def _uses_source(name: str) -> bool:
+    return name in CONDITIONS and uses_source(name) or name not in CONDITIONS
+
+
+def source_steps(source) -> float | None:
+    """The source's training steps (Taylor and Stone's total time counts them), when known."""
+    steps = getattr(source, "steps", None)
+    return None if steps is None else float(steps)
 
 
 def with_baseline(cfg: ProtocolConfig) -> tuple[ProtocolConfig, bool]:
@@ -46,38 +92,102 @@ def with_baseline(cfg: ProtocolConfig) -> tuple[ProtocolConfig, bool]:
 
 
 def metrics_csv(rows: list[Metric]) -> str:
-    """The rows as CSV text with the columns of :data:`CSV_COLUMNS`."""
+    """The rows as CSV text with the columns of :data:`CSV_COLUMNS` (a time never reached:
+    ``inf``; a metric not measured: empty cells, never 0)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
-    for r in rows:  # a metric not measured: empty cells, never 0
+    for r in rows:
         w.writerow([r.case, r.condition, r.metric,
                     *("" if v is None else repr(v) for v in (r.value, r.ci_low, r.ci_high,
-                                                             r.p_value))])
+                                                             r.p_value, r.p_holm)),
+                    r.ci_method])
     return buf.getvalue()
 
 
-def _cell(r: Metric | None) -> str:
+def fmt_value(v: float | None, metric: str) -> str:
+    """One number as the tables print it ("not reached" for a time never reached)."""
+    if v is None:
+        return "-"
+    if math.isnan(v):
+        return "undefined"
+    if math.isinf(v):
+        if metric.endswith("_diff") or "_vs_" in metric:
+            return "-inf" if v < 0 else "+inf"
+        return "not reached"
+    if metric in _FRACTIONS:
+        return f"{v:+.3f}" if metric.endswith("_diff") else f"{v:.3f}"
+    if "time" in metric:
+        return f"{v:+.0f}" if metric.endswith("_diff") else f"{v:.0f}"
+    signed = metric in ("jumpstart", "total_reward_gain") or metric.endswith("_diff") \
+        or "_vs_" in metric
+    return f"{v:+.1f}" if signed else f"{v:.1f}"
+
+
+def cell(r: Metric | None) -> str:
+    """A table cell: value [95 % interval] and the Holm-corrected p-value, if any."""
     if r is None:
         return "-"
     if not r.measured:
         return NOT_MEASURED
-    fmt = ".3f" if r.metric in ("transfer_ratio", "advice_quality") else ".1f"
-    if r.metric.startswith("time_to"):
-        fmt = ".0f"
-    p = "" if r.p_value is None else f" (p {r.p_value:.2g})"
-    return f"{r.value:{fmt}} [{r.ci_low:{fmt}}, {r.ci_high:{fmt}}]{p}"
+    if r.condition == BASELINE and r.metric in _AGAINST_BASELINE:
+        return "\u2014"  # the baseline against itself
+    text = fmt_value(r.value, r.metric)
+    if r.ci_low is not None:
+        text += f" [{fmt_value(r.ci_low, r.metric)}, {fmt_value(r.ci_high, r.metric)}]"
+    if r.p_holm is not None:
+        text += f" (p {st.format_p(r.p_holm)})"
+    if r.ci_method.startswith(st.PERCENTILE) and "(" in r.ci_method \
+            and "time" not in r.metric:
+        text += "\u2020"  # BCa undefined: the percentile interval (listed under the table)
+    return text
 
 
-def metric_table(rows: list[Metric], conditions: list[str]) -> list[str]:
-    """Markdown: one row per condition, the main metrics as columns."""
+def metric_table(rows: list[Metric], conditions: list[str],
+                 metrics: tuple[str, ...] = DIFFERENCE_METRICS) -> list[str]:
+    """Markdown: one row per condition, ``metrics`` as columns (those that no row has are
+    left out)."""
     by = {(r.condition, r.metric): r for r in rows}
-    lines = ["| condition | " + " | ".join(TABLE_METRICS) + " |",
-             "|---" * (len(TABLE_METRICS) + 1) + "|"]
+    present = [m for m in metrics if any((c, m) in by for c in conditions)]
+    lines = ["| condition | " + " | ".join(LABELS.get(m, m) for m in present) + " |",
+             "|---" * (len(present) + 1) + "|"]
     for c in conditions:
-        lines.append(f"| `{c}` | " + " | ".join(_cell(by.get((c, m))) for m in TABLE_METRICS)
-                     + " |")
+        lines.append(f"| `{c}` | " + " | ".join(cell(by.get((c, m))) for m in present) + " |")
     return lines
+
+
+def noninferiority_table(rows: list[Metric], conditions: list[str]) -> list[str]:
+    """Markdown: per condition and margin, the one-sided bound and the verdict."""
+    by = {(r.condition, r.metric): r for r in rows}
+    metrics = [m for m in MARGINS if any((c, f"{m}_noninferior") in by for c in conditions)]
+    if not metrics:
+        return []
+    head = " | ".join(f"{LABELS[m]}: bound (margin -{MARGINS[m]:g})" for m in metrics)
+    lines = [f"| condition | {head} |", "|---" * (len(metrics) + 1) + "|"]
+    for c in conditions:
+        if c == BASELINE:
+            continue
+        cells = []
+        for m in metrics:
+            r = by.get((c, f"{m}_noninferior"))
+            if r is None or not r.measured:
+                cells.append("-" if r is None else NOT_MEASURED)
+                continue
+            verdict = "**non-inferior**" if r.value > -MARGINS[m] else "not shown"
+            cells.append(f"{fmt_value(r.value, m + '_diff')}: {verdict} "
+                         f"(p {st.format_p(r.p_holm)})")
+        lines.append(f"| `{c}` | " + " | ".join(cells) + " |")
+    return lines
+
+
+def fallback_lines(rows: list[Metric]) -> list[str]:
+    """The intervals that are not BCa although BCa was asked for, and why."""
+    out = [f"`{r.condition}` {r.metric}: {r.ci_method}" for r in rows
+           if r.ci_method.startswith(st.PERCENTILE) and "(" in r.ci_method
+           and "time" not in r.metric and r.condition != BASELINE]
+    if not out:
+        return []
+    return ["\u2020 BCa undefined, the percentile interval instead: " + "; ".join(out) + "."]
 
 
 def level_table(result) -> list[str]:
@@ -116,42 +226,108 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
                           folder / "curves_all_first50.png")]
     cfg = result.config
     chosen = [f"- Chosen by looking at results: {c}." for c in cfg.chosen_lines()]
+    exploration = [c for c in EXPLORATION if c in conditions]
     lines = [
         f"# {cfg.spec.name}: conditions compared", "",
         f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition; {cfg.seeds_line()}."
-        " Each cell: value [bootstrap 95 % CI over runs] (p-value against `none`; for "
-        "advice_quality against `shuffled`).", "",
-        *chosen, *([""] if chosen else []),
-        *metric_table(rows, conditions), "",
+        " Run k of every condition shares its seed, so every difference is paired run by run."
+        f" Each cell: value [95 % interval] (p-value, Holm-corrected over the table's "
+        "conditions); all intervals of the page come from one bootstrap resampling of the "
+        f"runs ({n_resamples} resamples): BCa where it is defined, the percentile interval "
+        "where it is not (marked \u2020 and listed).", "",
+        f"- Planned comparisons: {PLANNED}.",
+        *chosen, "",
         *([] if BASELINE in conditions else [
-            f"`{BASELINE}` did not run in these paired runs: the metrics against it "
-            "(jumpstart, transfer_ratio, time_to_x) are not measured and no p-value is "
-            "given.", ""]),
-        "- jumpstart: mean return over episodes 1-10 minus `none`'s, run by run; asymptotic: "
-        "mean return of the last 50 episodes; total_reward: mean summed return (area under "
-        "the curve); transfer_ratio: (A - A_none) / A_none, areas above the floor of `none`'s "
-        "run-mean curve; time_to_x: the SPEC 8 single-curve episodes to x % of max (0 = never; "
-        f"all levels {', '.join(str(int(v * 100)) for v in PAPER_LEVELS)} in `metrics.csv`); "
-        f"final_greedy: mean return of {cfg.greedy_episodes} roll-outs of each run's final "
-        "greedy policy (argmax of the target's own Q, no advice; `final_greedy_success` in "
-        "`metrics.csv`); "
-        "advice_quality: share of advised steps whose advised best action is optimal (value "
-        "iteration on the world, for measurement only).",
-        "- Tests: per-run means (jumpstart, asymptotic, total reward, transfer ratio) use the "
-        "paired t-test, since run k of every condition shares its seed and the per-run means "
-        "of many episodes over hundreds of runs are close to normal; the curve figures use a "
-        "paired bootstrap (the same resampled runs for both conditions), two-sided.", "",
+            f"`{BASELINE}` did not run in these paired runs: the differences against it are "
+            "not measured and no p-value is given.", ""]),
+        "## Differences to `none`", "",
+        *metric_table(rows, conditions, DIFFERENCE_METRICS), "",
+        *fallback_lines(rows), "",
+        f"## Not worse than `none`? (non-inferiority, one-sided "
+        f"{NONINFERIORITY_CONFIDENCE:.0%})", "",
+        "A condition is non-inferior when the one-sided lower bound of its paired difference "
+        "to `none` lies above minus the margin; the margins were fixed before any run "
+        f"({', '.join(f'{LABELS[m]} {v:g}' for m, v in MARGINS.items())}). The p-value "
+        "tests H0: difference <= -margin.", "",
+        *noninferiority_table(rows, conditions), "",
+        "## Times to x % of max", "",
+        "Levels are `R0 + x (Rmax - R0)` of `none`'s run-mean curve (SPEC 8). *Curve*: the "
+        "single-curve figure, the first episode where the run-mean curve reaches the level "
+        "(its interval: percentile of the same figure, levels recomputed in each resample, "
+        "widened to the point where the figure is unstable). *Runs (KM)*: the Kaplan-Meier "
+        f"median of each run's first episode whose {SMOOTHING}-episode moving mean reaches the "
+        "level, runs that never do censored (their count in `metrics.csv`, "
+        "`time_to_x_runs_censored`); *diff*: its difference to `none`'s. *Total time* "
+        "(Taylor and Stone): the steps until a run reaches the level, plus the source's "
+        "training steps for every condition that uses the source. All levels "
+        f"({', '.join(str(int(v * 100)) for v in PAPER_LEVELS)}; total time "
+        f"{', '.join(str(int(v * 100)) for v in TOTAL_TIME_LEVELS)}) in `metrics.csv`.", "",
+        *metric_table(rows, conditions, TIME_METRICS), "",
+        *_exploration_section(rows, conditions, exploration),
+        "## Each condition's own figures", "",
+        *metric_table(rows, conditions, OWN_METRICS), "",
+        f"- jumpstart: mean return over episodes 1-{JUMPSTART_EPISODES} minus `none`'s, run by "
+        "run; P(jumpstart > none): the share of paired runs in which the condition's first "
+        "episodes beat `none`'s (ties count 1/2), the probability of improvement; total "
+        "reward gain: the difference of the summed returns (area under the curve); final "
+        f"performance: the mean return of the last {FINAL_EPISODES} episodes (the curves "
+        "need not have converged, so it is no asymptote); "
+        f"final greedy: {cfg.greedy_episodes} roll-outs of each run's final greedy policy "
+        "(argmax of the target's own Q, no advice), its mean return and success rate (success: "
+        f"{_success_rule(result)}); advice quality: the share of advised steps whose advised "
+        "best action is optimal (value iteration on the world, for measurement only), tested "
+        f"against `shuffled`; `{YARDSTICK}`'s ratio: the mean paired jumpstart over that of "
+        "the same advice given the true state (the identification gap). `metrics.csv` also "
+        "has the transfer ratio and every difference's own row.",
+        "- Tests: differences of per-run means use the paired t-test (run k of every "
+        "condition shares its seed; per-run means over many episodes and hundreds of runs "
+        "are close to normal); times use a paired bootstrap test; p-values below 1e-10 are "
+        "printed as \"< 1e-10\". The effect sizes are the differences themselves, in the "
+        "case's return units, and the probability of improvement.", "",
         "## Advice quality per level (share optimal, advised steps)", "", *level_table(result),
         "", "## Conditions", "",
     ]
-    for c in conditions:
-        cond = CONDITIONS[c]
-        tag = " **(needs the true state mapping)**" if cond.uses_mapping else ""
-        lines.append(f"- `{c}`: {cond.description}{tag}.")
+    for g in GROUPS:
+        members = [c for c in conditions if _group(c) == g]
+        if members:
+            lines.append(f"- **{g}**:")
+        for c in members:
+            cond = CONDITIONS.get(c)
+            what = cond.description if cond is not None else "a user's condition"
+            tag = " **(needs the true state mapping)**" if cond and cond.uses_mapping else ""
+            lines.append(f"  - `{c}`: {what}{tag}.")
     if fig:
         lines += ["", *[f"![{p.stem}]({p.name})" for p in fig]]
     atomic_write_text(folder / "compare.md", "\n".join(lines) + "\n")
     return rows
+
+
+def _group(name: str) -> str:
+    return group(name) if name in CONDITIONS else "mapping-free"
+
+
+def _success_rule(result) -> str:
+    """What the case counts as success (its world's predicate), in words."""
+    rule = getattr(result.source, "success_rule", None) or getattr(
+        getattr(result, "world", None), "success_rule", None)
+    return rule or "the episode reached a terminal state"
+
+
+def _exploration_section(rows: list[Metric], conditions: list[str],
+                         exploration: list[str]) -> list[str]:
+    """Each condition against the exploration-only controls that ran."""
+    if not exploration:
+        return []
+    metrics = tuple(f"{m}_vs_{c}" for c in exploration for m in ("jumpstart", "total_reward"))
+    for c in exploration:
+        LABELS.setdefault(f"jumpstart_vs_{c}", f"jumpstart - `{c}`'s")
+        LABELS.setdefault(f"total_reward_vs_{c}", f"total reward - `{c}`'s")
+    others = [c for c in conditions if c != BASELINE and c not in exploration]
+    return ["## Beyond a change of exploration", "",
+            "The exploration-only controls change how the target explores and read nothing of "
+            "the source. A condition whose difference to them is above 0 gains more than any "
+            "of these changes of exploration gives (paired, 95 % intervals, Holm).", "",
+            *metric_table(rows, others, metrics), ""]
 
 
 def write_combined(out: Path, rows: list[Metric], cases: list[str]) -> None:

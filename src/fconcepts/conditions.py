@@ -355,3 +355,14 @@ def group(name: str) -> str:
     if CONDITIONS[name].uses_mapping:
         return "known-mapping"
     return "control" if name in CONTROLS else "mapping-free"
+
+
+#: The exploration-only controls: they change how the target explores and read nothing of the
+#: source, so a transfer condition's gain beyond theirs is more than a change of exploration.
+EXPLORATION = ("optimistic", "count-bonus")
+
+
+def uses_source(name: str) -> bool:
+    """Whether a condition needs the trained source (its time counts in the total time):
+    every condition but ``none`` and the exploration-only controls."""
+    return name != "none" and name not in EXPLORATION

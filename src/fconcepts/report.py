@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from fconcepts import cases
+from fconcepts import statistics as st
 from fconcepts.io import atomic_write_text
-from fconcepts.metrics import episode_window, paired_difference, threshold_table, window_mean
+from fconcepts.metrics import PAPER_LEVELS, SMOOTHING, episode_window, level_name
 
 
-def _fmt_ep(e: int) -> str:
-    return str(int(e)) if e else "never"
+def _fmt_ep(e: float) -> str:
+    return "not reached" if np.isinf(e) else "undefined" if np.isnan(e) else str(int(e))
 
 
 def case_options(cfg) -> dict:
@@ -38,65 +39,91 @@ def _concepts_table(result) -> list[str]:
         lines.append(f"| {i + 1} | {level.eps:g} | {len(level.concepts)} | {p} |")
     for i in range(len(h.levels), len(paper)):
         lines.append(f"| {i + 1} | - | (not built) | {paper[i]} |")
+    return lines + world_differs(result)
+
+
+def world_differs(result) -> list[str]:
+    """A flag under every table set beside the paper's when our world is not the paper's
+    (its number of functional points differs by more than a tenth)."""
+    paper = cases.get(result.config.case).paper_points
+    ours = result.source.n_points
+    if not paper or abs(ours - paper) <= 0.1 * paper:
+        return []
+    return ["", f"**Our world differs from the paper's**: the paper reports {paper} functional "
+                f"points, ours has {ours}, so its concept counts describe another world and "
+                "are not comparable level by level; they are shown for reference only."]
+
+
+def _threshold_lines(by: dict, conditions: list[str], levels=PAPER_LEVELS) -> list[str]:
+    head = "| level | " + " | ".join(f"`{c}`: curve [95% CI]; runs (KM) [95% CI], censored"
+                                    for c in conditions)
+    lines = [head + " |", "|---" * (1 + len(conditions)) + "|"]
+    for lev in levels:
+        x = level_name(lev)
+        cells = []
+        for c in conditions:
+            a, k, n = (by[(c, f"time_to_{x}{s}")] for s in ("", "_runs", "_runs_censored"))
+            cells.append(f"{_fmt_ep(a.value)} [{_fmt_ep(a.ci_low)}, {_fmt_ep(a.ci_high)}]; "
+                         f"{_fmt_ep(k.value)} [{_fmt_ep(k.ci_low)}, {_fmt_ep(k.ci_high)}], "
+                         f"{int(n.value)}")
+        lines.append(f"| {x} % | " + " | ".join(cells) + " |")
     return lines
 
 
-def _threshold_lines(tab, conditions) -> list[str]:
-    head = "| level | reward | " + " | ".join(f"{c}: episodes [95% CI]" for c in conditions)
-    lines = [head + " |", "|---" * (2 + len(conditions)) + "|"]
-    for i, lev in enumerate(tab.levels):
-        cells = [f"{_fmt_ep(tab.episodes[c][i])} [{_fmt_ep(tab.low[c][i])}, "
-                 f"{_fmt_ep(tab.high[c][i])}]" for c in conditions]
-        lines.append(f"| {int(lev * 100)} % | {tab.targets[i]:.2f} | " + " | ".join(cells) + " |")
-    return lines
-
-
-def _verdict_thresholds(tab, a: str, b: str) -> tuple[list[str], int, int]:
-    """Per level: lower, higher or not distinguishable (bootstrap intervals overlap)."""
+def _verdict_thresholds(by: dict, a: str, levels=PAPER_LEVELS) -> tuple[list[str], int, int]:
+    """Per level: lower, higher or not distinguishable, from the paired interval of the
+    difference of the per-run (Kaplan-Meier) medians."""
     out, lower, higher = [], 0, 0
-    never = 10**9
-
-    def ep(arr, c, i):
-        return arr[c][i] if arr[c][i] else never
-
-    for i, lev in enumerate(tab.levels):
-        if ep(tab.high, a, i) < ep(tab.low, b, i):
+    for lev in levels:
+        r = by[(a, f"time_to_{level_name(lev)}_runs_diff")]
+        if r.ci_high is not None and r.ci_high < 0:
             verdict, lower = "lower", lower + 1
-        elif ep(tab.high, b, i) < ep(tab.low, a, i):
+        elif r.ci_low is not None and r.ci_low > 0:
             verdict, higher = "higher", higher + 1
         else:
-            verdict = "not distinguishable (intervals overlap)"
-        out.append(f"{int(lev * 100)} %: {verdict}")
+            verdict = "not distinguishable (the interval of the difference holds 0)"
+        out.append(f"{level_name(lev)} %: {verdict}")
     return out, lower, higher
 
 
-def claim_section(result, tab) -> list[str]:
-    """The paper's claim, checked: early reward up, episodes to each threshold down."""
+def _pm(r, digits: int = 2) -> str:
+    return f"{r.value:+.{digits}f} [95% CI {r.ci_low:+.{digits}f}, {r.ci_high:+.{digits}f}]"
+
+
+def claim_section(result, by: dict) -> list[str]:
+    """The paper's claim, checked: early reward up, episodes to each threshold down; and the
+    target's own final performance not worse."""
+    from fconcepts.transfer_metrics import MARGINS
+
     d = result.data
     if "hierarchy" not in d or "none" not in d:
         return ["(the claim needs both conditions `none` and `hierarchy`)"]
-    a, b = d["hierarchy"]["returns"], d["none"]["returns"]
-    first, last = (episode_window(a.shape[1], w) for w in ("jumpstart", "asymptote"))
-    early = paired_difference(window_mean(a, "jumpstart"), window_mean(b, "jumpstart"))
-    late = paired_difference(window_mean(a, "asymptote"), window_mean(b, "asymptote"))
-    per_level, lower, higher = _verdict_thresholds(tab, "hierarchy", "none")
-    raises = early.low > 0
+    n_ep = d["none"]["returns"].shape[1]
+    first, last = (episode_window(n_ep, w) for w in ("jumpstart", "final"))
+    early, poi = by[("hierarchy", "jumpstart")], by[("hierarchy", "jumpstart_improvement")]
+    late = by[("hierarchy", "final_performance_diff")]
+    noninf = by[("hierarchy", "final_performance_noninferior")]
+    margin = MARGINS["final_performance"]
+    per_level, lower, higher = _verdict_thresholds(by, "hierarchy")
+    raises = early.ci_low > 0
     lines = [
-        f"- Mean return over episodes 1-{first.stop}: with transfer "
-        f"{early.mean_a:.2f}, without {early.mean_b:.2f}; paired difference "
-        f"{early.diff:+.2f} [95% CI {early.low:+.2f}, {early.high:+.2f}], paired t-test "
-        f"p = {early.p_value:.3g} ({early.n} paired runs).",
-        f"- Mean return over the last {last.stop - last.start} episodes: with transfer "
-        f"{late.mean_a:.2f}, without {late.mean_b:.2f}; difference {late.diff:+.2f} "
-        f"[{late.low:+.2f}, {late.high:+.2f}], p = {late.p_value:.3g}.",
-        "- Episodes to reach each level, transfer against none: " + "; ".join(per_level) + ".",
+        f"- Mean return over episodes 1-{first.stop}, paired difference with transfer minus "
+        f"without: {_pm(early)} (BCa), paired t-test p {st.format_p(early.p_value)} "
+        f"({result.config.runs} paired runs); the transfer run beats its paired `none` run "
+        f"in a share {poi.value:.3f} [{poi.ci_low:.3f}, {poi.ci_high:.3f}] of the runs.",
+        f"- Final performance (mean return of the last {last.stop - last.start} episodes): "
+        f"difference {_pm(late)}, p {st.format_p(late.p_value)}; one-sided 95 % lower bound "
+        f"{noninf.value:+.2f} against the margin -{margin:g}: "
+        + ("non-inferior." if noninf.value > -margin else "non-inferiority not shown."),
+        "- Episodes to reach each level (per run, Kaplan-Meier medians, transfer against "
+        "none): " + "; ".join(per_level) + ".",
         "",
         "**Verdict.** "
         + ("Transfer raises the mean reward in the early episodes"
            if raises else "Transfer does *not* raise the mean reward in the early episodes "
-                          "significantly" if early.high >= 0 else
+                          "significantly" if early.ci_high >= 0 else
            "Transfer *lowers* the mean reward in the early episodes")
-        + f"; it lowers the episodes needed at {lower} of {len(tab.levels)} levels"
+        + f"; it lowers the episodes needed at {lower} of {len(per_level)} levels"
         + (f" and raises them at {higher}" if higher else "") + ".",
     ]
     return lines
@@ -149,10 +176,12 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     """Write ``report.md`` (and the figures) into the case's folder."""
     cfg, src, folder = result.config, result.source, result.folder
     conditions = list(result.data)
-    curves = {c: result.data[c]["returns"] for c in conditions}
-    # the levels are fractions of none's curve: without none they are not measured
-    tab = threshold_table(curves, baseline="none", n_boot=500, seed=cfg.seed) \
-        if "none" in curves else None
+    from fconcepts.compare import case_metrics
+
+    # one resampling of the runs for every interval of the report (the levels are fractions
+    # of none's curve: without none they are not measured)
+    by = {(r.condition, r.metric): r for r in case_metrics(result)}
+    has_none = "none" in conditions
     figs = make_figures(result, world, perceptions) if figures else []
     case = cases.get(cfg.case)
     paper_points = case.paper_points
@@ -174,16 +203,20 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         "",
         "## Concepts per level", "", *_concepts_table(result), "",
         f"## Episodes to reach x % of max reward{table}", "",
-        "Levels are `R0 + x (Rmax - R0)` of the no-transfer run-mean curve (SPEC 8); the "
-        "interval is the 95 % percentile interval of the same figure over 500 bootstrap "
-        "resamples of the runs. "
+        "Levels are `R0 + x (Rmax - R0)` of the no-transfer run-mean curve (SPEC 8). *Curve*: "
+        "the first episode where the run-mean curve reaches the level, with the 95 % "
+        "percentile interval of the same figure over 1000 bootstrap resamples of the runs "
+        "(levels recomputed in each; widened to the point where the figure is unstable). "
+        "*Runs (KM)*: the Kaplan-Meier median of each run's first episode whose "
+        f"{SMOOTHING}-episode moving mean reaches the level, the runs that never do censored "
+        "(their count last). "
         + ("The paper's numbers for this table did not survive in our copy of the paper, so "
            "they cannot be set beside ours." if table else
            "The paper has no such table for this case."), "",
-        *(_threshold_lines(tab, conditions) if tab is not None else
+        *(_threshold_lines(by, conditions) if has_none else
           ["(not measured: the levels are fractions of the curve of `none`, which did not "
            "run)"]), "",
-        "## The paper's claim, checked", "", *claim_section(result, tab), "",
+        "## The paper's claim, checked", "", *claim_section(result, by), "",
         "## Why: what the hierarchy advises", "", *why_section(result, world), "",
         "## Other measures", "",
     ]

@@ -3,9 +3,12 @@
 Each variant changes one thing of the case's protocol (thresholds scaled, BSAS order, U0, K,
 action_values, concept_uncertainty, transfer temperature, MBSAS, the source's training length
 and seed) and runs ``none`` and ``hierarchy`` on the same paired runs. Reported per variant:
-concepts per level, and the gain of ``hierarchy`` over ``none`` (jumpstart, total reward,
-episodes to 50 % of max) with bootstrap 95 % intervals; for the 20 shuffled orders and the 5
-sources, the mean and spread of the gain.
+concepts per level, and the gain of ``hierarchy`` over ``none`` (jumpstart, total reward, the
+per-run episodes to 50 % of max) with paired bootstrap 95 % intervals (one resampling of the
+variant's runs, :mod:`fconcepts.transfer_metrics`); for the 20 shuffled orders and the
+sources, the mean and spread of the gain, and the gain pooled over them with a nested
+bootstrap (orders or sources, then runs within each), whose interval covers the spread between
+sources that one source's interval cannot show.
 """
 
 from __future__ import annotations
@@ -20,12 +23,15 @@ from fconcepts import seeding
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.io import atomic_write_text
 from fconcepts.learning import LearnerConfig
-from fconcepts.metrics import transfer_metrics
+from fconcepts.transfer_metrics import transfer_metrics
 
 log = logging.getLogger(__name__)
 
 N_ORDERS = 20
 N_SOURCES = 5
+#: The groups whose variants are pooled (with the base variant for the sources: each is one
+#: more draw of the source) in a nested bootstrap.
+POOLED = ("order", "source_seed")
 
 
 @dataclass(frozen=True)
@@ -79,14 +85,20 @@ def _other_sources(b: ProtocolConfig) -> list[int]:
 
 @dataclass(frozen=True)
 class Outcome:
-    """What one variant gave."""
+    """What one variant gave: paired gains of ``hierarchy`` over ``none`` as (value, ci_low,
+    ci_high), and the per-run returns (for pooling over orders and sources)."""
 
     variant: Variant
     concepts: tuple[int, ...]
     jumpstart: tuple[float, float, float]  # gain, ci_low, ci_high
     total_reward: tuple[float, float, float]
-    time_to_50: tuple[float, float, float]  # hierarchy's episodes, and none's in [1]
-    time_to_50_none: float
+    time_to_50: tuple[float, float, float]  # hierarchy's per-run (KM) median episodes
+    time_to_50_none: float  # none's
+    returns: dict[str, np.ndarray] | None = None
+
+
+def _triple(r) -> tuple[float, float, float]:
+    return (r.value, r.ci_low, r.ci_high)
 
 
 def run_variants(base: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = False,
@@ -101,23 +113,39 @@ def run_variants(base: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool
     for i, v in enumerate(chosen):
         folder = Path(out) / base.spec.name / "variants" / f"{i:02d}-{v.group}"
         res = run_case(v.config, folder, jobs=jobs, overwrite=overwrite, figures=False)
+        returns = {c: d["returns"] for c, d in res.data.items()}
         rows = {(r.condition, r.metric): r for r in transfer_metrics(
-            base.spec.name, {c: d["returns"] for c, d in res.data.items()},
-            n_resamples=n_resamples, seed=base.seeds.bootstrap())}
-
-        def triple(metric, rows=rows):
-            r = rows[("hierarchy", metric)]
-            return (r.value, r.ci_low, r.ci_high)
-
-        none_area = rows[("none", "total_reward")].value
-        tr = rows[("hierarchy", "total_reward")]
+            base.spec.name, returns, n_resamples=n_resamples, seed=base.seeds.bootstrap(),
+            levels=(0.5,))}
         outcomes.append(Outcome(
             v, tuple(len(lv.concepts) for lv in res.source.hierarchy.levels),
-            triple("jumpstart"),
-            (tr.value - none_area, tr.ci_low - none_area, tr.ci_high - none_area),
-            triple("time_to_50"), rows[("none", "time_to_50")].value))
+            _triple(rows[("hierarchy", "jumpstart")]),
+            _triple(rows[("hierarchy", "total_reward_gain")]),
+            _triple(rows[("hierarchy", "time_to_50_runs")]),
+            rows[("none", "time_to_50_runs")].value,
+            returns if v.group in POOLED or v.group == "base" else None))
         log.info("%s %s: jumpstart %+.1f", v.group, v.label, outcomes[-1].jumpstart[0])
     return outcomes
+
+
+def pooled(outcomes: list[Outcome], group: str, n_resamples: int = 1000, seed=0
+           ) -> dict[str, tuple[float, float, float]] | None:
+    """The gain of ``hierarchy`` over ``none`` pooled over the variants of ``group`` (for the
+    sources, the base variant's source too): each variant's runs a group of a nested
+    bootstrap (variants with replacement, then runs within each), the mean over all runs."""
+    sel = [o for o in outcomes if o.variant.group == group and o.returns is not None]
+    if group == "source_seed":
+        sel = [o for o in outcomes if o.variant.group == "base" and o.returns] + sel
+    if len(sel) < 2:
+        return None
+    n = sel[0].returns["none"].shape[0]
+    returns = {c: np.concatenate([o.returns[c] for o in sel]) for c in ("none", "hierarchy")}
+    rows = {(r.condition, r.metric): r for r in transfer_metrics(
+        "pooled", returns, n_resamples=n_resamples, seed=seed, levels=(0.5,),
+        groups=np.repeat(np.arange(len(sel)), n))}
+    return {"variants": (len(sel), 0, 0),
+            "jumpstart": _triple(rows[("hierarchy", "jumpstart")]),
+            "total_reward": _triple(rows[("hierarchy", "total_reward_gain")])}
 
 
 def _spread(values: list[float]) -> str:
@@ -126,24 +154,30 @@ def _spread(values: list[float]) -> str:
             f"min {a.min():+.1f}, max {a.max():+.1f}")
 
 
+def _ep(e: float) -> str:
+    return "not reached" if np.isinf(e) else f"{e:.0f}"
+
+
 def write_sensitivity(outcomes: list[Outcome], path: Path) -> None:
     """``sensitivity.md``: a table per group, and the spread over orders and sources."""
     base = outcomes[0].variant.config
     lines = [f"# {base.spec.name}: sensitivity of the transfer gain", "",
              f"Each variant: `none` and `hierarchy`, {base.runs} paired runs x {base.episodes} "
-             f"episodes, root seed {base.seed}. Gain = `hierarchy` minus `none`; intervals are "
-             "bootstrap 95 % intervals over runs. Jumpstart: episodes 1-10; total reward: the "
-             "summed return of a run; time to 50 %: episodes to 50 % of max (SPEC 8, 0 = "
-             "never).", "",
+             f"episodes, {base.seeds_line()}. Gain = `hierarchy` minus `none`, run by run; "
+             "intervals are paired bootstrap 95 % intervals (BCa; one resampling of the "
+             "variant's runs). Jumpstart: episodes 1-10; total reward: the summed return of a "
+             "run; time to 50 %: the Kaplan-Meier median of the per-run episodes to 50 % of "
+             "max (SPEC 8 levels, a 10-episode moving mean; runs that never reach it "
+             "censored, \"not reached\" when half of them never do).", "",
              "| group | variant | concepts per level | jumpstart gain | total reward gain | "
              "time to 50 % (hierarchy / none) |", "|---|---|---|---|---|---|"]
     for o in outcomes:
         j, t, e = o.jumpstart, o.total_reward, o.time_to_50
         lines.append(f"| {o.variant.group} | {o.variant.label} | "
                      f"{', '.join(map(str, o.concepts))} | {j[0]:+.1f} [{j[1]:+.1f}, {j[2]:+.1f}]"
-                     f" | {t[0]:+.0f} [{t[1]:+.0f}, {t[2]:+.0f}] | {e[0]:.0f} / "
-                     f"{o.time_to_50_none:.0f} |")
-    lines += ["", "## Spread", ""]
+                     f" | {t[0]:+.0f} [{t[1]:+.0f}, {t[2]:+.0f}] | {_ep(e[0])} / "
+                     f"{_ep(o.time_to_50_none)} |")
+    lines += ["", "## Spread, and the gain pooled over orders and sources", ""]
     for group, what in (("order", "20 shuffled BSAS orders"), ("source_seed", "5 sources")):
         sel = [o for o in outcomes if o.variant.group == group]
         if sel:
@@ -152,4 +186,13 @@ def write_sensitivity(outcomes: list[Outcome], path: Path) -> None:
                          f"total reward gain {_spread([o.total_reward[0] for o in sel])}; "
                          f"level-1 concepts mean {counts.mean():.1f}, sd "
                          f"{counts.std(ddof=1) if counts.size > 1 else 0.0:.1f}.")
+        pool = pooled(outcomes, group, seed=base.seeds.bootstrap())
+        if pool is not None:
+            j, t = pool["jumpstart"], pool["total_reward"]
+            lines.append(
+                f"  Pooled over the {pool['variants'][0]} "
+                + ("orders" if group == "order" else "sources (the base one included)")
+                + f", nested bootstrap ({'orders' if group == 'order' else 'sources'}, then "
+                f"runs): jumpstart gain {j[0]:+.1f} [{j[1]:+.1f}, {j[2]:+.1f}], total reward "
+                f"gain {t[0]:+.0f} [{t[1]:+.0f}, {t[2]:+.0f}].")
     atomic_write_text(Path(path), "\n".join(lines) + "\n")
