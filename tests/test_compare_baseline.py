@@ -13,7 +13,7 @@ from fconcepts.cli import main
 from fconcepts.compare import metric_table, metrics_csv, summary_lines, with_baseline
 from fconcepts.errors import InputError
 from fconcepts.experiments import ProtocolConfig
-from fconcepts.metrics import baseline_metrics, threshold_table, transfer_metrics
+from fconcepts.transfer_metrics import baseline_metrics, transfer_metrics
 
 TINY = ["--runs", "2", "--episodes", "5", "--source-episodes", "300", "--no-figures",
         "--jobs", "1", "--resamples", "50"]
@@ -33,14 +33,19 @@ def test_without_the_baseline_its_metrics_are_not_measured_never_zero():
     by = {(r.condition, r.metric): r for r in rows}
     assert {c for c, _ in by} == {"cond", "other"}
     against = baseline_metrics()
-    assert against == ("jumpstart", "transfer_ratio", "time_to_40", "time_to_50", "time_to_60",
-                       "time_to_70", "time_to_80", "time_to_90")
+    assert against[:7] == ("jumpstart", "jumpstart_improvement", "jumpstart_ratio",
+                           "final_performance_diff", "final_performance_noninferior",
+                           "total_reward_gain", "transfer_ratio")
+    assert {"time_to_40", "time_to_90_runs", "time_to_90_runs_censored",
+            "time_to_50_runs_diff"} <= set(against)
     for c in ("cond", "other"):
         for m in against:
+            if (c, m) not in by:  # greedy, total time and yardstick rows: not asked for
+                continue
             r = by[(c, m)]
             assert not r.measured
             assert (r.value, r.ci_low, r.ci_high, r.p_value) == (None, None, None, None)
-        for m in ("asymptotic", "total_reward"):  # a condition's own figures: measured, no test
+        for m in ("final_performance", "total_reward"):  # a condition's own figures: measured, no test
             r = by[(c, m)]
             assert r.measured and r.p_value is None
             assert (r.value, r.ci_low, r.ci_high) == (both[(c, m)].value, both[(c, m)].ci_low,
@@ -70,8 +75,6 @@ def test_runs_that_are_not_paired_are_refused():
     r["cond"] = r["cond"][:1]
     with pytest.raises(InputError, match="paired runs"):
         transfer_metrics("toy", r, n_resamples=50)
-    with pytest.raises(InputError, match="missing"):
-        threshold_table({"cond": returns()["cond"]}, baseline="none", n_boot=10)
 
 
 def test_with_baseline_adds_none_first_once():

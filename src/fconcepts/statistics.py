@@ -156,7 +156,7 @@ class Resampling:
         if not np.all(np.isfinite(boot)) or not np.isfinite(theta):
             return Estimate(theta, *_percentile(boot, q_low, q_high),
                             f"{PERCENTILE} (BCa undefined: infinite values)")
-        quantiles, why = _bca_levels(theta, boot, self._jackknife(stat), (q_low, q_high))
+        quantiles, why = _bca_levels(theta, boot, lambda: self._jackknife(stat), (q_low, q_high))
         if quantiles is None:
             return Estimate(theta, *_percentile(boot, q_low, q_high),
                             f"{PERCENTILE} (BCa undefined: {why})")
@@ -194,16 +194,22 @@ def _percentile(boot: np.ndarray, q_low: float, q_high: float) -> tuple[float, f
     return float(lo), float(hi)
 
 
-def _bca_levels(theta: float, boot: np.ndarray, jack: np.ndarray,
+def _bca_levels(theta: float, boot: np.ndarray, jackknife: Callable[[], np.ndarray],
                 levels: tuple[float, float]) -> tuple[tuple[float, float] | None, str]:
-    """The BCa-adjusted quantile levels, or None and why BCa is undefined."""
+    """The BCa-adjusted quantile levels, or None and why BCa is undefined.
+
+    The bias correction is z0 = Phi^-1 of the share of resamples below the estimate (ties
+    count one half); the acceleration comes from the jackknife values (computed only when the
+    bias correction is finite).
+    """
     if np.all(boot == boot[0]):
         return None, "every resample gives the same value"
-    if jack.size < 2 or np.all(jack == jack[0]):
-        return None, "every jackknife value is the same"
     share = (np.count_nonzero(boot < theta) + 0.5 * np.count_nonzero(boot == theta)) / boot.size
     if share <= 0.0 or share >= 1.0:
         return None, "no resample lies on one side of the estimate"
+    jack = jackknife()
+    if jack.size < 2 or np.all(jack == jack[0]):
+        return None, "every jackknife value is the same"
     z0 = special.ndtri(share)
     d = jack.mean() - jack
     accel = (d ** 3).sum() / (6.0 * ((d ** 2).sum()) ** 1.5)
