@@ -273,7 +273,9 @@ def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path
 
     cfg = SimpleNamespace(case=f"{mod}:case", runs=runs, episodes=episodes, seed=3,
                           source_episodes=50, learner=LearnerConfig(), options={"n": 5},
-                          seeds_line=lambda: "development seeds (root seed 3)")
+                          seeds_line=lambda: "development seeds (root seed 3)",
+                          spec=SimpleNamespace(name="chain"),
+                          seeds=SimpleNamespace(bootstrap=lambda: 0))
     result = SimpleNamespace(config=cfg, source=source, folder=tmp_path, seconds=1.0,
                              optimal=None, data={"none": condition(0.0),
                                                  "hierarchy": condition(1.0)})
@@ -283,7 +285,7 @@ def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path
     assert "the paper: not reported" in report
     assert "## Episodes to reach x % of max reward\n" in report
     assert "The paper has no such table for this case." in report
-    assert "Mean return over episodes 1-10" in report and "over the last 12 episodes" in report
+    assert "Mean return over episodes 1-10" in report and "of the last 12 episodes" in report
     assert (tmp_path / "curves.png").exists() and not (tmp_path / "map.png").exists()
     assert not (tmp_path / "functional_points.png").exists()
 

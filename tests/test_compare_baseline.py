@@ -44,8 +44,8 @@ def test_without_the_baseline_its_metrics_are_not_measured_never_zero():
                 continue
             r = by[(c, m)]
             assert not r.measured
-            assert (r.value, r.ci_low, r.ci_high, r.p_value) == (None, None, None, None)
-        for m in ("final_performance", "total_reward"):  # a condition's own figures: measured, no test
+            assert (r.value, r.ci_low, r.ci_high, r.p_value) == (None,) * 4
+        for m in ("final_performance", "total_reward"):  # its own figures: measured, no test
             r = by[(c, m)]
             assert r.measured and r.p_value is None
             assert (r.value, r.ci_low, r.ci_high) == (both[(c, m)].value, both[(c, m)].ci_low,

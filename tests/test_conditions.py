@@ -144,12 +144,17 @@ def test_compare_end_to_end(tmp_path, capsys):
     with open(out / "gridworld" / "metrics.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0]) == ["case", "condition", "metric", "value", "ci_low", "ci_high",
-                             "p_value"]
+                             "p_value", "p_holm", "ci_method"]
     assert {r["condition"] for r in rows} == set(CONDITIONS)
     metrics = {r["metric"] for r in rows}
-    assert metrics == {"jumpstart", "asymptotic", "total_reward", "transfer_ratio",
+    assert metrics >= {"jumpstart", "jumpstart_improvement", "final_performance",
+                       "final_performance_diff", "final_performance_noninferior",
+                       "total_reward", "total_reward_gain", "transfer_ratio",
                        "advice_quality", "final_greedy", "final_greedy_success",
-                       *(f"time_to_{x}" for x in range(40, 100, 10))}
+                       "final_greedy_success_noninferior", "total_time_90",
+                       *(f"time_to_{x}{s}" for x in range(40, 100, 10)
+                         for s in ("", "_runs", "_runs_censored", "_runs_diff"))}
+    assert "asymptotic" not in metrics
     success = [float(r["value"]) for r in rows if r["metric"] == "final_greedy_success"]
     assert len(success) == len(CONDITIONS) and all(0.0 <= v <= 1.0 for v in success)
     quality = {r["condition"] for r in rows if r["metric"] == "advice_quality"}
@@ -157,7 +162,10 @@ def test_compare_end_to_end(tmp_path, capsys):
                        "oracle-state-short",
                        *(c.name for c in IDENTIFICATION)}
     for r in rows:
-        assert float(r["ci_low"]) <= float(r["value"]) + 1e-9 or r["metric"].startswith("time")
+        if r["ci_low"] and "time" not in r["metric"]:  # BCa and percentile intervals of means
+            assert float(r["ci_low"]) <= float(r["value"]) + 1e-9 <= float(r["ci_high"]) + 2e-9
+        if r["metric"] == "jumpstart" and r["condition"] != "none":
+            assert float(r["p_value"]) <= float(r["p_holm"]) <= 1.0
     md = (out / "gridworld" / "compare.md").read_text()
     assert "| `oracle-query` |" in md and "needs the true state mapping" in md
     assert "## Advice quality per level" in md

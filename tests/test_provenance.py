@@ -123,12 +123,13 @@ def test_the_digest_covers_the_kernels_and_what_they_depend_on_not_the_cli():
                  "learning.py", "transfer.py", "identification.py", "conditions.py",
                  "experiments.py", "clustering.py", "hierarchy.py", "functional.py",
                  "perception.py", "worlds/gridworld.py", "worlds/taxi.py", "cases.py",
-                 "seeding.py", "metrics.py", "runner.py", "reproduce.py",
+                 "seeding.py", "runner.py", "reproduce.py",
                  "worlds/maps/default.txt"):
         assert name in files, name
     for name in ("cli.py", "cli_protocol.py", "cli_reproduce.py", "__main__.py", "plots.py",
                  "report.py", "worlds/render.py", "bench/bench_learning.py", "reference.py",
-                 "reference_identification.py"):
+                 "reference_identification.py", "metrics.py", "statistics.py",
+                 "transfer_metrics.py", "compare.py", "sensitivity.py"):
         assert name not in files, name
     assert all("__pycache__" not in f for f in files)
 
@@ -189,6 +190,9 @@ def test_a_comment_in_a_kernel_changes_nothing_a_code_change_does(package_copy):
     (package_copy / "cli_protocol.py").write_text((package_copy / "cli_protocol.py")
                                                   .read_text() + "\nX = 1\n")
     assert digest_of(package_copy) == base  # the command line is left out
+    for reducer in ("statistics.py", "transfer_metrics.py", "compare.py"):
+        (package_copy / reducer).write_text((package_copy / reducer).read_text() + "\nX = 1\n")
+    assert digest_of(package_copy) == base  # so are the reductions of finished runs
     default_map = package_copy / "worlds" / "maps" / "default.txt"
     default_map.write_text(default_map.read_text().replace(".", "#", 1))
     assert digest_of(package_copy) != base  # the default map is an input of every run

@@ -45,13 +45,15 @@ if TYPE_CHECKING:
 NUMERIC_DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium")
 
 #: The package's files left out of :func:`code_digest` (patterns relative to the package's
-#: folder): they parse the command line, draw, write the reports from finished runs (redone
-#: on every invocation), benchmark, or hold the slow references only tests and benchmarks
-#: use. Everything else, the kernels and every module they or the runs depend on, counts;
-#: ``tests/test_provenance.py`` checks that no counted module imports a left-out one at its
-#: top level.
-EXCLUDED = ("cli.py", "cli_*.py", "__main__.py", "plots.py", "report.py", "reference*.py",
-            "worlds/render.py", "bench/*")
+#: folder): they parse the command line, draw, reduce finished runs to metrics, statistics,
+#: tables and reports (all redone from the run files on every invocation, so a new reduction
+#: applies to stored runs without recomputing them), benchmark, or hold the slow references
+#: only tests and benchmarks use. Everything else, the kernels and every module they or the
+#: runs depend on, counts; ``tests/test_provenance.py`` checks that no counted module imports
+#: a left-out one at its top level.
+EXCLUDED = ("cli.py", "cli_*.py", "__main__.py", "plots.py", "plots_*.py", "figures.py",
+            "report.py", "metrics.py", "statistics.py", "transfer_metrics.py", "compare.py",
+            "sensitivity.py", "reference*.py", "worlds/render.py", "bench/*")
 
 #: Package data that can enter a number (the built-in maps, the example points): digested
 #: by their bytes.

@@ -39,7 +39,6 @@ from fconcepts.experiments import (
     train_source,
 )
 from fconcepts.io import atomic_savez, atomic_write_json, atomic_write_text
-from fconcepts.metrics import mean_band
 from fconcepts.runner import Executor, RunStore, stale_message
 
 log = logging.getLogger(__name__)
@@ -220,6 +219,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
 
 def write_curves(path: Path, data: dict[str, dict[str, np.ndarray]]) -> None:
     """``curves.csv``: episode, then per condition the run-mean return and its 95 % band."""
+    from fconcepts.metrics import mean_band
+
     cols, header = [], ["episode"]
     for c, d in data.items():
         mean, lo, hi = mean_band(d["returns"])
