@@ -5,6 +5,16 @@ A world holds, for every state-action pair ``(s, a)``, a list of outcomes
 is read: the outcomes of ``(s, a)`` are entries ``offsets[s * m + a]`` up to
 ``offsets[s * m + a + 1]`` of ``prob``, ``next_state``, ``reward`` and ``terminal``. A start
 distribution over states completes it. The learner's kernel samples from these arrays directly.
+
+Success (issue 13). An episode that ends is not always one that succeeds (a FrozenLake hole
+ends it too), so a world may say which of its terminal outcomes reach the goal: ``success``,
+one flag per outcome beside ``terminal``, with a one-line ``success_rule`` that the reports
+print. It is a flag per *outcome*, not a mask over states, because an outcome is what a world
+is made of (SPEC 1): the roll-outs read the flag of the outcome they drew, a rule over the
+transition (its reward, as Gymnasium's default rule reads it) needs no state to stand for it,
+and a world whose terminal outcomes all enter one sink state can still tell a success from a
+failure. A mask of goal states becomes these flags with :meth:`FiniteWorld.with_goal`. A world
+without them (``success is None``) keeps the old meaning: any terminal state counts.
 """
 
 from __future__ import annotations
@@ -19,6 +29,11 @@ from fconcepts.errors import InputError, require
 Outcome = tuple[float, int, float, bool]
 
 _PROB_TOL = 1e-9
+
+#: The ``success_rule`` of a world that gives no success predicate (``success is None``).
+NO_SUCCESS_RULE = "any terminal state (this world gives no success predicate)"
+#: The ``success_rule`` of a predicate given without a description.
+UNNAMED_SUCCESS_RULE = "the world's own success predicate (given without a description)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +56,13 @@ class FiniteWorld:
         Start distribution.
     name : str
         A label used in reports.
+    success : ndarray of shape (K,), bool, optional
+        Which outcomes count as success (the goal reached): a subset of the terminal ones.
+        None: the world gives no success predicate, and any terminal outcome counts
+        (:attr:`success_outcomes`).
+    success_rule : str
+        One line saying what success is, for the reports ("the goal cell reached");
+        filled in when empty (:data:`NO_SUCCESS_RULE` without a predicate).
     """
 
     n_states: int
@@ -52,6 +74,8 @@ class FiniteWorld:
     terminal: np.ndarray
     start: np.ndarray
     name: str = "world"
+    success: np.ndarray | None = None
+    success_rule: str = ""
 
     def __post_init__(self) -> None:
         S, m = int(self.n_states), int(self.n_actions)
@@ -65,6 +89,18 @@ class FiniteWorld:
             arr = np.ascontiguousarray(getattr(self, field), dtype=dtype)
             arr.setflags(write=False)
             object.__setattr__(self, field, arr)
+        if self.success is not None:
+            arr = np.array(self.success)  # a copy: the world owns its flags
+            require(arr.dtype == np.bool_, "success must be a bool array, one flag per "
+                                           f"outcome (got dtype {arr.dtype}); a mask or list "
+                                           "of goal states goes through with_goal")
+            arr.setflags(write=False)
+            object.__setattr__(self, "success", arr)
+        require(isinstance(self.success_rule, str) and "\n" not in self.success_rule,
+                f"success_rule must be one line of text, got {self.success_rule!r}")
+        if not self.success_rule:
+            object.__setattr__(self, "success_rule", NO_SUCCESS_RULE if self.success is None
+                               else UNNAMED_SUCCESS_RULE)
         object.__setattr__(self, "n_states", S)
         object.__setattr__(self, "n_actions", m)
         self._validate()
@@ -94,6 +130,13 @@ class FiniteWorld:
         require(bad.size == 0, "outcome probabilities of each (s, a) must sum to 1; "
                 f"(s, a) = {divmod(int(bad[0]), m) if bad.size else None} sums to "
                 f"{sums[bad[0]] if bad.size else None}")
+        if self.success is not None:
+            require(self.success.shape == (K,), f"success must have shape ({K},), one flag per "
+                                                f"outcome, got {self.success.shape}")
+            bad = np.flatnonzero(self.success & ~self.terminal)
+            require(bad.size == 0, "success must flag terminal outcomes only (an episode "
+                    f"succeeds as it ends); outcome {bad[0] if bad.size else None} is not "
+                    "terminal")
         require(self.start.shape == (S,), f"start must have shape ({S},), got {self.start.shape}")
         require(bool(np.all(np.isfinite(self.start))) and bool(np.all(self.start >= 0))
                 and abs(float(self.start.sum()) - 1.0) <= 1e-9,
@@ -171,14 +214,17 @@ class FiniteWorld:
 
     @classmethod
     def from_gymnasium(cls, env, name: str | None = None, n_resets: int = 2000,
-                       seed: int = 0) -> FiniteWorld:
-        """Build from a Gymnasium env with a ``P`` table (Taxi-v4, FrozenLake-v1, ...).
+                       seed: int = 0, success: str = "largest-reward") -> FiniteWorld:
+        """Build from a Gymnasium env with a ``P`` table (Taxi-v4, FrozenLake-v1, ...); its
+        success predicate by Gymnasium's default rule (a terminal transition with the largest
+        terminal reward) unless ``success="terminal"``.
 
         See :func:`fconcepts.worlds.gym_bridge.world_from_gymnasium`.
         """
         from fconcepts.worlds.gym_bridge import world_from_gymnasium
 
-        return world_from_gymnasium(env, name=name, n_resets=n_resets, seed=seed)
+        return world_from_gymnasium(env, name=name, n_resets=n_resets, seed=seed,
+                                    success=success)
 
     def relabelled(self, states: np.ndarray | Sequence[int]) -> FiniteWorld:
         """The same world with its states renumbered: old state ``s`` is ``states[s]``.
@@ -197,8 +243,63 @@ class FiniteWorld:
         take = np.concatenate([np.arange(lo[s, a], lo[s, a] + counts[s, a])
                                for s in inv for a in range(m)])
         offsets = np.concatenate([[0], np.cumsum(counts[inv].reshape(-1))])
+        success = None if self.success is None else self.success[take]
         return FiniteWorld(self.n_states, m, offsets, self.prob[take], perm[self.next_state[take]],
-                           self.reward[take], self.terminal[take], self.start[inv], self.name)
+                           self.reward[take], self.terminal[take], self.start[inv], self.name,
+                           success, self.success_rule)
+
+    # ------------------------------------------------------------------ success
+    def with_success(self, success: np.ndarray | Sequence[bool] | None,
+                     rule: str = "") -> FiniteWorld:
+        """A copy whose success predicate is ``success``, one flag per outcome.
+
+        Parameters
+        ----------
+        success : ndarray of shape (K,), bool, or None
+            The outcomes that count as success, terminal ones only; None: no predicate (any
+            terminal outcome counts).
+        rule : str
+            Its one-line description for the reports (empty: a generic one).
+        """
+        return FiniteWorld(self.n_states, self.n_actions, self.offsets, self.prob,
+                           self.next_state, self.reward, self.terminal, self.start, self.name,
+                           None if success is None else np.asarray(success), rule)
+
+    def with_goal(self, goal: np.ndarray | Sequence[int] | Sequence[bool],
+                  rule: str = "") -> FiniteWorld:
+        """A copy in which a terminal outcome succeeds when it enters a goal state.
+
+        Parameters
+        ----------
+        goal : ndarray of shape (S,), bool, or sequence of int
+            A mask over world states, or the goal states' ids.
+        rule : str
+            Its one-line description for the reports ("the goal cell reached").
+        """
+        goal = np.asarray(goal)
+        if goal.dtype == np.bool_:
+            require(goal.shape == (self.n_states,),
+                    f"a goal mask must have shape ({self.n_states},), got {goal.shape}")
+            mask = goal
+        else:
+            require(goal.ndim == 1 and (goal.size == 0 or np.issubdtype(goal.dtype, np.integer)),
+                    "goal must be a bool mask over world states or a list of state ids")
+            require(bool(np.all((goal >= 0) & (goal < self.n_states))),
+                    f"goal states must lie in [0, {self.n_states})")
+            mask = np.zeros(self.n_states, bool)
+            mask[goal] = True
+        return self.with_success(self.terminal & mask[self.next_state], rule)
+
+    @property
+    def success_outcomes(self) -> np.ndarray:
+        """The outcomes that count as success, shape (K,) bool: ``success``, or ``terminal``
+        when the world gives no predicate (what the kernels' roll-outs read)."""
+        return self.terminal if self.success is None else self.success
+
+    def success_states(self) -> np.ndarray:
+        """The world states a successful episode ends in (the next states of the success
+        outcomes), sorted."""
+        return np.unique(self.next_state[self.success_outcomes])
 
     # ------------------------------------------------------------------ views
     @property
