@@ -174,9 +174,10 @@ rng_state = kernel_state  # a seed's xoshiro256** state (fconcepts.seeding owns 
 
 def world_bundle(world: FiniteWorld) -> kb.World:
     """The kernel's :class:`~fconcepts._kernels.bundles.World` of a finite world (its outcome
-    tables, ``WORLD_TABLES``)."""
+    tables, ``WORLD_TABLES``, and which outcomes count as success)."""
     return kb.World(WORLD_TABLES, int(world.n_actions), world.offsets, world.prob,
-                    world.next_state, world.reward, world.terminal, np.cumsum(world.start))
+                    world.next_state, world.reward, world.terminal, np.cumsum(world.start),
+                    world.success_outcomes)
 
 
 def sensor_bundle(percept: np.ndarray) -> kb.Sensor:

@@ -57,6 +57,9 @@ class World(NamedTuple):
     reward: np.ndarray  # (K,) float64
     terminal: np.ndarray  # (K,) bool
     start_cdf: np.ndarray  # (S_w,) float64, the cumulative start distribution
+    # (K,) bool: the outcome counts as success, the goal reached (FiniteWorld.success;
+    # the terminal flags where the world gives no predicate); read by goal_reached
+    success: np.ndarray
 
 
 class Sensor(NamedTuple):

@@ -13,8 +13,10 @@ def greedy_rollouts(world, sensor, Q, n_episodes, max_steps, rng_state, out_retu
 
     ``world`` and ``sensor`` are :class:`fconcepts._kernels.bundles.World` and
     :class:`~fconcepts._kernels.bundles.Sensor` bundles, stepped through
-    :mod:`fconcepts._kernels.world`. Outputs per episode: return, length and whether a
-    terminal state was reached.
+    :mod:`fconcepts._kernels.world`. Outputs per episode: return, length and whether it
+    succeeded: ended by a step that reached the goal (``goal_reached``, which reads
+    ``World.success``: the terminal flags where the world gives no success predicate). An
+    episode that ends elsewhere (a hole) or is cut at ``max_steps`` does not succeed.
     """
     m = Q.shape[1]
     xs = np.empty(state_size(world))  # the world's float state (none for tables)
@@ -22,19 +24,19 @@ def greedy_rollouts(world, sensor, Q, n_episodes, max_steps, rng_state, out_retu
         s_w = reset(world, xs, rng_state)
         ret = 0.0
         steps = 0
-        done = False
+        success = False
         while steps < max_steps:
             s = sense(sensor, s_w, xs)
             a = 0
             for i in range(1, m):
                 if Q[s, i] > Q[s, a]:
                     a = i
-            s_w, r, end, _ = step(world, s_w, xs, a, rng_state)
+            s_w, r, end, k = step(world, s_w, xs, a, rng_state)
             ret += r
             steps += 1
             if end:
-                done = True
+                success = goal_reached(world, s_w, xs, k)
                 break
         out_return[ep] = ret
         out_length[ep] = steps
-        out_success[ep] = done
+        out_success[ep] = success

@@ -1,4 +1,5 @@
-"""The world interface of the kernels: reset, step and sense, each an integer kind switch.
+"""The world interface of the kernels: reset, step, sense and goal_reached, each an integer
+kind switch.
 
 Everything that acts in a world (the learner, :func:`fconcepts._kernels.learning.run_episodes`,
 and the greedy roll-outs, :func:`fconcepts._kernels.evaluation.greedy_rollouts`) goes through
@@ -13,6 +14,7 @@ Kinds that exist:
   fields). ``s_w`` is the world state, ``xs`` is empty. :func:`reset` draws one uniform
   number (the start state), :func:`step` one for an ``(s, a)`` with several outcomes and none
   otherwise: the very draws, in the same order, of the kernels before this interface.
+  :func:`goal_reached` reads the success flag of the outcome drawn (``World.success``).
 - ``SENSOR_TABLE``: ``id = table[s_w]`` (a ``Perception``'s percept array).
 
 How a world stepped by its own kernel plugs in (the Mountain Car issue, SPEC 9): give it a kind
@@ -22,8 +24,9 @@ code (``WORLD_STEPPED = 1``) and its float parameters as a new :class:`World` fi
 into ``xs[0]``, sets ``xs[1] = 0`` and returns an integer state of its choosing (e.g. 0);
 :func:`step` integrates the equations on ``xs`` in place and returns ``(s_w, -1.0, xs[0] >=
 goal, -1)``: its outcome index is -1, so outcome counting (the source's tabular model) is off
-for it. A sensor kind ``SENSOR_GRID`` with its bin edges as a new :class:`Sensor` field reads
-``xs`` in :func:`sense`. The learner loop, the roll-outs and their signatures do not change.
+for it, and :func:`goal_reached` gets its own branch (``xs[0] >= goal``). A sensor kind
+``SENSOR_GRID`` with its bin edges as a new :class:`Sensor` field reads ``xs`` in
+:func:`sense`. The learner loop, the roll-outs and their signatures do not change.
 Anything indexed by an integer world state (pi-reuse, oracle queries, advice scoring) reads
 ``s_w`` and must be given arrays of that kind's integer states, or stay off.
 """
@@ -76,3 +79,12 @@ def sense(sensor, s_w, xs):
     if sensor.kind == SENSOR_TABLE:
         return sensor.table[s_w]
     raise ValueError("unknown sensor kind")
+
+
+@nb.njit(cache=True, _nrt=False)
+def goal_reached(world, s2_w, xs, k):
+    """Whether the step that drew outcome ``k`` into ``(s2_w, xs)`` reached the world's goal
+    (its success predicate; call it on the step that ends an episode)."""
+    if world.kind == WORLD_TABLES:
+        return world.success[k]
+    raise ValueError("unknown world kind")
