@@ -10,7 +10,8 @@ row-major order of the map file, and ``s = 4 * cell + heading`` with heading 0 n
 2 south, 3 west. The agent's position is ``(x, y)``: ``x`` the column (0 = west edge) and ``y``
 the row of the map file (0 = north edge). The four goal states are absorbing (every action
 keeps the state, reward 0, terminal), as Gymnasium's toy-text worlds hold their terminal
-states; they are never decision states because entering the goal ends the episode.
+states; they are never decision states because entering the goal ends the episode. Success
+(``FiniteWorld.success_rule``): the goal cell reached, the only way an episode ends.
 
 Perceptions: ``source`` reads ``(x, y, heading)``; ``target`` reads the 5x5 north-up binary
 obstacle matrix centred on the agent (1 = obstacle or outside the grid), whose centre entry
@@ -31,7 +32,7 @@ from fconcepts.worlds.gridmap import MOVE, GridMap, load_map
 from fconcepts.worlds.gym_env import CaseEnv
 
 __all__ = [
-    "ACTION_NAMES", "CASE", "FORWARD", "HEADINGS", "TURN_LEFT", "TURN_RIGHT",
+    "ACTION_NAMES", "CASE", "FORWARD", "GOAL_RULE", "HEADINGS", "TURN_LEFT", "TURN_RIGHT",
     "GridMap", "GridRewards", "GridWorldEnv", "default_state", "gridworld_case",
     "gridworld_text", "gridworld_world",
     "load_map", "source_perception", "target_perception", "target_view",
@@ -42,6 +43,8 @@ ACTION_NAMES = ("forward", "turn left", "turn right")
 HEADINGS = ("north", "east", "south", "west")  # clockwise, so turning right is h + 1
 ARROWS = "^>v<"
 VIEW_RADIUS = 2  # the target's view is (2 * VIEW_RADIUS + 1) squared = 5x5
+#: The grid world's success predicate, as the reports print it.
+GOAL_RULE = "the goal cell reached"
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,9 @@ def gridworld_world(grid: GridMap | None = None, noise: float = 0.0,
     -------
     FiniteWorld
         ``4 * n_cells`` states, 3 actions; the start distribution is uniform over every free
-        non-goal cell and heading.
+        non-goal cell and heading. Its success predicate (``success_rule``
+        :data:`GOAL_RULE`): a terminal outcome into the goal cell's states, which is every
+        terminal outcome.
     """
     grid = load_map() if grid is None else grid
     if isinstance(rewards, str):
@@ -132,8 +137,9 @@ def gridworld_world(grid: GridMap | None = None, noise: float = 0.0,
     ns, rw, te = gridworld_tables(grid, rewards)
     start = np.ones(grid.n_states)
     start[grid.goal_states()] = 0.0
-    return FiniteWorld.from_deterministic(ns, rw, te, start / start.sum(), noise=noise,
-                                          name=f"gridworld[{grid.name}]")
+    world = FiniteWorld.from_deterministic(ns, rw, te, start / start.sum(), noise=noise,
+                                           name=f"gridworld[{grid.name}]")
+    return world.with_goal(grid.goal_states(), GOAL_RULE)
 
 
 def target_view(grid: GridMap, s: int) -> np.ndarray:

@@ -22,6 +22,12 @@ The start distribution is Gymnasium's: uniform over the 300 states with the pass
 at a stand other than the destination. The 100 states with the passenger at its destination are
 entered only by the terminal delivery; they keep the same rules as every state (as in
 Gymnasium's ``P``) but are never decision states, which are the other 400.
+
+Success (``FiniteWorld.success_rule``, :data:`DELIVERY_RULE`): the passenger delivered, the
+dropoff at the destination that ends the episode. Under both presets it is the only terminal
+outcome (Gymnasium's ``Taxi-v4`` terminates on that dropoff alone, with its +20), so every
+ending is a success; a terminal outcome succeeds when it enters a state with the passenger at
+its destination.
 """
 
 from __future__ import annotations
@@ -34,10 +40,10 @@ from fconcepts.worlds.base import FiniteWorld
 from fconcepts.worlds.gym_env import CaseEnv
 
 __all__ = [
-    "ACTION_NAMES", "CASE", "DROPOFF", "EAST", "IN_TAXI", "MAP", "N_STATES", "NORTH", "PICKUP",
-    "REWARD_PRESETS", "SOUTH", "STANDS", "STAND_NAMES", "TaxiEnv", "WEST", "blocked", "decode",
-    "default_state", "encode", "source_perception", "start_distribution", "target_perception",
-    "target_reading", "taxi_case", "taxi_tables", "taxi_text", "taxi_world",
+    "ACTION_NAMES", "CASE", "DELIVERY_RULE", "DROPOFF", "EAST", "IN_TAXI", "MAP", "N_STATES",
+    "NORTH", "PICKUP", "REWARD_PRESETS", "SOUTH", "STANDS", "STAND_NAMES", "TaxiEnv", "WEST",
+    "blocked", "decode", "default_state", "encode", "source_perception", "start_distribution",
+    "target_perception", "target_reading", "taxi_case", "taxi_tables", "taxi_text", "taxi_world",
 ]
 
 MAP = (
@@ -62,6 +68,8 @@ _REWARDS = {  # name: (bump, step, pickup, delivery, illegal)
     "paper": (-5.0, -1.0, 100.0, 100.0, -10.0),
     "gymnasium": (-1.0, -1.0, -1.0, 20.0, -10.0),
 }
+#: The taxi's success predicate, as the reports print it.
+DELIVERY_RULE = "the passenger delivered (dropped off at the destination)"
 #: Layout of :func:`target_reading`: (start, stop) of each field in the 34-entry vector.
 TARGET_FIELDS = {"view": (0, 25), "blocked": (25, 29), "riding": (29, 30),
                  "to_passenger": (30, 32), "to_destination": (32, 34)}
@@ -162,11 +170,14 @@ def taxi_world(noise: float = 0.1, rewards: str = "paper") -> FiniteWorld:
     Returns
     -------
     FiniteWorld
-        500 states, 6 actions, Gymnasium's start distribution.
+        500 states, 6 actions, Gymnasium's start distribution; success (:data:`DELIVERY_RULE`)
+        is a terminal outcome into a state with the passenger at its destination.
     """
     ns, rw, te = taxi_tables(rewards)
-    return FiniteWorld.from_deterministic(ns, rw, te, start_distribution(), noise=noise,
-                                          name=f"taxi[{rewards}]")
+    world = FiniteWorld.from_deterministic(ns, rw, te, start_distribution(), noise=noise,
+                                           name=f"taxi[{rewards}]")
+    delivered = [s for s in range(N_STATES) if decode(s)[2] == decode(s)[3]]
+    return world.with_goal(delivered, DELIVERY_RULE)
 
 
 def source_perception() -> Perception:
