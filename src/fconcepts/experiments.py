@@ -268,7 +268,12 @@ def seeds(cfg: ProtocolConfig) -> tuple[np.random.SeedSequence, list[np.random.S
 
 @dataclass
 class GreedyCheck:
-    """How good a greedy policy is: success rate and mean return over sampled episodes."""
+    """How good a greedy policy is: success rate and mean return over sampled episodes.
+
+    ``success_rate`` is the fraction of episodes that reached the goal by the world's success
+    predicate (``FiniteWorld.success_rule`` says what it is; any terminal state where the world
+    gives none); an episode that ends elsewhere or is cut at the step cap is no success.
+    """
 
     success_rate: float
     mean_return: float
@@ -279,7 +284,8 @@ class GreedyCheck:
 def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
                  n_episodes: int = 2000, seed: int | np.random.SeedSequence = 0,
                  max_steps: int = 1000) -> GreedyCheck:
-    """Roll out ``argmax Q`` from the start distribution (wraps the ``greedy_rollouts`` kernel)."""
+    """Roll out ``argmax Q`` from the start distribution (wraps the ``greedy_rollouts`` kernel);
+    success is the world's success predicate (:attr:`FiniteWorld.success_outcomes`)."""
     ret = np.zeros(n_episodes)
     length = np.zeros(n_episodes, np.int64)
     ok = np.zeros(n_episodes, np.bool_)
@@ -291,7 +297,13 @@ def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
 
 @dataclass
 class Source:
-    """The trained source agent, its convergence check and its concept hierarchy."""
+    """The trained source agent, its convergence check and its concept hierarchy.
+
+    ``greedy`` and ``optimal`` roll out its greedy policy and the optimal one (value
+    iteration) and count success by the world's predicate; ``steps`` is the number of steps it
+    learned for (the sum of its episodes' lengths: the source's part of Taylor and Stone's
+    "total time").
+    """
 
     Q: np.ndarray
     U: np.ndarray
@@ -304,6 +316,7 @@ class Source:
     n_dropped: int
     hierarchy: Hierarchy
     model: SourceModel | None = None  # its empirical model over its own ids (issue 7)
+    steps: int = 0  # steps it learned for, the sum of its episode lengths
 
 
 def train_source(cfg: ProtocolConfig, world: FiniteWorld,
@@ -338,7 +351,7 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
     log.info("source: %d episodes, greedy success %.3f, %d points, %d levels",
              cfg.source_episodes, greedy.success_rate, points.n_points, hierarchy.n_levels)
     return Source(res.Q, res.U, res.C, res.returns, res.n_cut, greedy, optimal,
-                  points.n_points, points.n_dropped, hierarchy, model)
+                  points.n_points, points.n_dropped, hierarchy, model, int(res.lengths.sum()))
 
 
 def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.ndarray:

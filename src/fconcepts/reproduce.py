@@ -190,7 +190,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
                                                  "versions": versions(),
                                                  "provenance": record}))}
     atomic_savez(folder / "source.npz", {"Q": source.Q, "U": source.U, "C": source.C,
-                                         "returns": source.returns, **stamp})
+                                         "returns": source.returns,
+                                         "steps": np.array(source.steps, np.int64), **stamp})
     save_hierarchy(source.hierarchy, folder / "hierarchy.json",
                    metadata={"case": cfg.spec.name, "protocol": cfg.to_dict(),
                              "provenance": record})
