@@ -1,9 +1,11 @@
-"""Greedy roll-outs of a fixed Q table (no learning), to check a source agent's convergence."""
+"""Greedy roll-outs of a fixed Q table (no learning), to check a source agent's convergence
+and each target run's final policy: how often it reaches the goal (the world's success
+predicate), its return and length."""
 
 import numba as nb
 import numpy as np
 
-from fconcepts._kernels.world import reset, sense, state_size, step
+from fconcepts._kernels.world import goal_reached, reset, sense, state_size, step
 
 
 @nb.njit(cache=True)
