@@ -235,6 +235,10 @@ def test_docs_frozenlake_case(user_module, tmp_path, capsys):
     case = cases.get("frozen_cases:frozen")
     world, perceptions = case.make(slippery=False)
     assert world.n_states == 16 and world.n_actions == 4
+    # its own success predicate: the goal, not the holes (which end episodes too)
+    assert world.success_rule == "the goal G reached"
+    assert world.success_states().tolist() == [15]
+    assert world.terminal.sum() > world.success.sum() > 0
     for p in perceptions.values():
         assert not p.aliasing().has_aliasing
     assert cases.reward_scale_warning(world) is not None  # the paper's temperatures
