@@ -75,6 +75,23 @@ def test_every_output_file_and_its_contents(small_run):
     assert f"| 1 | 0.01 | {len(h.levels[0].concepts)} | 274 |" in report
 
 
+def test_source_npz_records_the_source_steps(small_run):
+    """``steps``: the steps the source learned for (Taylor and Stone's total time), the sum of
+    its episodes' lengths."""
+    from fconcepts.experiments import make_case
+    from fconcepts.learning import QLearner
+
+    doc = json.loads((small_run / "config.json").read_text())
+    cfg = ProtocolConfig.from_dict(doc["protocol"])
+    world, perceptions = make_case(cfg)
+    res = QLearner(world, perceptions["source"].percept, cfg.learner).learn(
+        cfg.source_episodes, seed=cfg.seeds.source())
+    with np.load(small_run / "source.npz") as z:
+        np.testing.assert_array_equal(z["returns"], res.returns)  # the source's very run
+        assert z["steps"].dtype == np.int64 and z["steps"].shape == ()
+        assert int(z["steps"]) == int(res.lengths.sum()) > cfg.source_episodes
+
+
 def test_parallel_equals_serial(small_run, tmp_path):
     assert reproduce("gridworld", *SMALL, "--jobs", "2", "--out", str(tmp_path),
                      "--no-figures") == 0

@@ -203,3 +203,43 @@ def test_source_steps_are_its_episode_lengths():
     np.testing.assert_array_equal(res.returns, source.returns)  # the source's very run
     assert source.steps == int(res.lengths.sum()) == again.steps_done
     assert source.steps > cfg.source_episodes  # no episode is a single step here
+
+
+def _pit_case(name, rule):
+    """A user case: a corridor of 6 cells from cell 2, a pit at the left end paying 20 and the
+    goal at the right end paying 10; both end the episode. ``rule``: the case's own
+    predicate (the goal), or None (no predicate)."""
+    from fconcepts.cases import Case
+    from fconcepts.perception import Perception
+
+    def build():
+        n, s = 6, np.arange(6)
+        nxt = np.stack([np.maximum(s - 1, 0), np.minimum(s + 1, n - 1)], axis=1)
+        rew, term = np.full((n, 2), -1.0), np.zeros((n, 2), bool)
+        rew[1, 0], term[1, 0], rew[n - 2, 1], term[n - 2, 1] = 20.0, True, 10.0, True
+        for end in (0, n - 1):  # absorbing ends
+            nxt[end], rew[end], term[end] = end, 0.0, True
+        world = FiniteWorld.from_deterministic(nxt, rew, term, np.eye(n)[2], name="pit")
+        if rule is not None:
+            world = world.with_goal([n - 1], rule)
+        return world, {"source": Perception.from_readings(s[:, None], name="source"),
+                       "target": Perception.from_readings(s[::-1, None], name="target")}
+
+    return Case(name=name, description="a pit that pays more than the goal", build=build,
+                thresholds=(0.5,), source_episodes=300, action_names=("left", "right"))
+
+
+def test_a_user_case_gives_its_own_predicate(monkeypatch):
+    """The source's convergence check and the optimal policy's count the case's goal: the pit
+    pays more, so both policies end there, which is no success; without a predicate it was."""
+    from fconcepts import cases
+
+    for name, rule, rate in (("pit_goal", "the right end reached", 0.0),
+                             ("pit_plain", None, 1.0)):
+        monkeypatch.setitem(cases._REGISTRY, name, _pit_case(name, rule))
+        cfg = ProtocolConfig(case=name, runs=1, episodes=1)
+        world, perceptions = make_case(cfg)
+        assert world.success_rule == (rule or NO_SUCCESS_RULE)
+        source = train_source(cfg, world, perceptions)
+        assert source.optimal.success_rate == rate and source.greedy.success_rate == rate
+        assert source.greedy.mean_return == 19.0 and source.optimal.mean_return == 19.0
