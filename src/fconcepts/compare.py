@@ -308,9 +308,7 @@ def _group(name: str) -> str:
 
 def _success_rule(result) -> str:
     """What the case counts as success (its world's predicate), in words."""
-    rule = getattr(result.source, "success_rule", None) or getattr(
-        getattr(result, "world", None), "success_rule", None)
-    return rule or "the episode reached a terminal state"
+    return getattr(result, "success_rule", "") or "any terminal state"
 
 
 def _exploration_section(rows: list[Metric], conditions: list[str],

@@ -194,7 +194,8 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         "## Source agent", "",
         f"- Learned {cfg.source_episodes} episodes ({src.n_cut} cut at "
         f"{cfg.learner.max_steps} steps).",
-        f"- Greedy policy: success rate {src.greedy.success_rate:.3f}, mean return "
+        f"- Greedy policy: success rate {src.greedy.success_rate:.3f} (success: "
+        f"{world.success_rule}), mean return "
         f"{src.greedy.mean_return:.2f}, mean length {src.greedy.mean_length:.1f} over "
         f"{src.greedy.episodes} episodes; the optimal policy (value iteration): success "
         f"{src.optimal.success_rate:.3f}, mean return {src.optimal.mean_return:.2f}.",

@@ -65,6 +65,7 @@ class CaseResult:
     folder: Path
     seconds: float
     optimal: np.ndarray | None = None  # (world states, actions), for measurement only
+    success_rule: str = ""  # what the world counts as success (FiniteWorld.success_rule)
 
 
 def _holds_results(folder: Path) -> bool:
@@ -211,7 +212,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
                  {**{f"{c}_{f}": data[c][f] for c in cfg.conditions for f in RUN_FIELDS},
                   **stamp})
     write_curves(folder / "curves.csv", data)
-    result = CaseResult(cfg, source, data, folder, time.perf_counter() - t0, optimal)
+    result = CaseResult(cfg, source, data, folder, time.perf_counter() - t0, optimal,
+                        world.success_rule)
     from fconcepts.report import write_report
 
     write_report(result, world, perceptions, figures=figures)
