@@ -250,7 +250,8 @@ class QLearner:
               transfer: Transfer | TransferRun | None = None,
               optimal: np.ndarray | None = None,
               reuse: PastPolicy | None = None,
-              record_outcomes: bool = False) -> LearningResult:
+              record_outcomes: bool = False,
+              count_bonus: float = 0.0) -> LearningResult:
         """Run ``n_episodes`` episodes; return their outcomes and the tables after them.
 
         Wraps :func:`fconcepts._kernels.learning.run_episodes`. ``seed`` seeds the random
@@ -262,9 +263,15 @@ class QLearner:
         marks the world's optimal actions, to score the advice (diagnostic). ``reuse`` is a
         known-mapping baseline: pi-reuse of a past policy over world states.
         ``record_outcomes`` counts the outcomes drawn (``LearningResult.outcome_counts``).
+        ``count_bonus`` (beta >= 0) adds the visit-count bonus ``beta / sqrt(C(s, a) + 1)`` to
+        ``Q(s, a)`` in the learner's own softmax (the ``count-bonus`` control of
+        :mod:`fconcepts.conditions`): it only chooses actions; Q, U and C are updated as
+        without it, and ``0`` (default) is the paper's learner, bit for bit.
         """
         require(int(n_episodes) == n_episodes and n_episodes >= 1,
                 f"n_episodes must be an integer >= 1, got {n_episodes}")
+        require(np.isfinite(count_bonus) and count_bonus >= 0.0,
+                f"count_bonus must be a finite number >= 0, got {count_bonus}")
         n_episodes = int(n_episodes)
         if seed is not None or self._rng is None:
             self._rng = rng_state(seed)
@@ -281,7 +288,7 @@ class QLearner:
             float(cfg.alpha), float(cfg.gamma), float(cfg.K), float(cfg.U0),
             float(cfg.tau_scale), float(cfg.tau_decay), float(cfg.tau_min), by_steps,
             int(cfg.max_steps), n_episodes,
-            int(self.steps_done if by_steps else self.episodes_done))
+            int(self.steps_done if by_steps else self.episodes_done), float(count_bonus))
         tables = kb.Tables(self.Q, self.U, self.C, self._mean, self._m2)
         steps = run_episodes(self._world, self._sensor, tables, params, advice, ident,
                              ident_state, self._reuse(reuse), out, self._rng)
@@ -343,16 +350,18 @@ class QLearner:
 def learn(world: FiniteWorld, n_episodes: int, *, percept: np.ndarray | None = None,
           config: LearnerConfig | None = None, seed: SeedLike = None,
           transfer: Transfer | None = None,
-          q_init: np.ndarray | None = None, record_outcomes: bool = False) -> LearningResult:
+          q_init: np.ndarray | None = None, record_outcomes: bool = False,
+          count_bonus: float = 0.0) -> LearningResult:
     """Learn ``n_episodes`` from scratch on ``world``: a one-call form of :class:`QLearner`.
 
     With ``transfer`` and no ``q_init``, Q starts from the transfer policy's initial values
     (SPEC 7 step 2: the top concept's action_values). ``record_outcomes`` counts every
     outcome drawn (``outcome_counts``: the agent's own experience, from which
     :meth:`fconcepts.identification.SourceModel.from_outcome_counts` builds its model).
+    ``count_bonus``: the visit-count exploration bonus of :meth:`QLearner.learn`.
     """
     if q_init is None and transfer is not None:
         q_init = transfer.initial_q()
     agent = QLearner(world, percept, config or LearnerConfig(), q_init)
     return agent.learn(n_episodes, seed=seed, transfer=transfer,
-                       record_outcomes=record_outcomes)
+                       record_outcomes=record_outcomes, count_bonus=count_bonus)

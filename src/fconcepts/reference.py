@@ -65,6 +65,13 @@ def softmax_sample(vals: list[float], tau: float, rng: Xoshiro256) -> int:
     return len(vals) - 1
 
 
+def bonus_values(q: list[float], c: list[int], beta: float) -> list[float]:
+    """The values the count-bonus learner's softmax is over: ``Q(s, a) + beta / sqrt(C(s, a)
+    + 1)`` for each action (the kernel's order of operations: the count plus 1.0, its square
+    root, beta divided by it, added to Q)."""
+    return [float(qa) + beta / math.sqrt(float(ca) + 1.0) for qa, ca in zip(q, c, strict=True)]
+
+
 def nearest(q: list[float], u: list[float], rows: range, cq: np.ndarray, cu: np.ndarray) -> int:
     """Nearest concept row (eq. 14, 15), ties to the lowest row.
 
@@ -155,12 +162,14 @@ def q_update(Q, U, C, mean, m2, s: int, a: int, r: float, done: bool, s2: int, c
 
 
 def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
-                 transfer=None, counter0=0):
+                 transfer=None, counter0=0, count_bonus=0.0):
     """Pure-Python Q-learning with uncertainty (SPEC 2) and the paper's transfer (SPEC 7).
 
     ``Q, U, C, mean, m2`` are (n_ids, m) numpy arrays updated in place, ``cfg`` a
     :class:`fconcepts.learning.LearnerConfig`, ``transfer`` None or a ``HierarchyArrays``
-    (levels by the paper, own point, learner's tau). Returns (returns, lengths, cut, advised).
+    (levels by the paper, own point, learner's tau), ``count_bonus`` the beta of the
+    visit-count bonus in the learner's own softmax (:func:`bonus_values`; 0: none). Returns
+    (returns, lengths, cut, advised).
     """
     rng = Xoshiro256(rng_state)
     start = [float(p) for p in world.start]
@@ -184,6 +193,8 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes,
                                  range(int(lo), int(hi)), transfer.center_q, transfer.center_u)
                 a = softmax_sample([float(x) for x in transfer.action_values[fh]], tau, rng)
                 advised += 1
+            elif count_bonus > 0.0:
+                a = softmax_sample(bonus_values(Q[s], C[s], count_bonus), tau, rng)
             else:
                 a = softmax_sample([float(x) for x in Q[s]], tau, rng)
             s2_w, r, done, _ = step(world, s_w, a, rng)

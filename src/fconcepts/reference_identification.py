@@ -19,7 +19,8 @@ are drawn in the kernel's order; per step:
 2. else, while the state is advised (``M`` below the advice length): with ``fade`` one uniform
    (the advice is taken if ``u * n >= M``); if the advice is taken, with posterior sampling one
    uniform (the source state), then one for the softmax over the advised values; otherwise one
-   for the softmax over the target's own Q;
+   for the softmax over the target's own Q (with a count bonus, over Q plus the bonus:
+   still one draw);
 3. the world's step (one uniform when the pair has several outcomes).
 
 Each episode starts with one uniform (the start state).
@@ -36,6 +37,7 @@ import numpy as np
 from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, IDENT_SIGNATURE
 from fconcepts.reference import (
     Xoshiro256,
+    bonus_values,
     nearest,
     q_update,
     reset,
@@ -60,8 +62,8 @@ class IdentState(NamedTuple):
 class Result(NamedTuple):
     """Per episode what the kernel records, per level the advised counts, and ``events``:
     how often each branch ran (``advised``, ``fade-declined``, ``gate-declined``,
-    ``handover``, ``prior-fallback``, ``signature``, ``sampled``, ``reused``, ...), so that a
-    test can tell that the branch it compares did run."""
+    ``handover``, ``prior-fallback``, ``signature``, ``sampled``, ``reused``, ``bonus``, ...),
+    so that a test can tell that the branch it compares did run."""
 
     returns: np.ndarray
     lengths: np.ndarray
@@ -345,14 +347,16 @@ class Advisor:
 
 def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, policy=None,
                  state: IdentState | None = None, optimal=None, reuse=None,
-                 counter0: int = 0) -> Result:
+                 counter0: int = 0, count_bonus: float = 0.0) -> Result:
     """Pure-Python Q-learning with uncertainty (SPEC 2) whose actions ``policy`` (a
     :class:`fconcepts.transfer.TransferPolicy`, or None) advises, with its identification
     state ``state`` (:func:`start_state`; updated in place, so that a run can go on).
 
     ``Q, U, C, mean, m2`` are (n_ids, m) numpy arrays updated in place, ``cfg`` a
     :class:`fconcepts.learning.LearnerConfig`, ``optimal`` (world states, m) bool scores the
-    advised best action, ``reuse`` a :class:`fconcepts.transfer.PolicyReuse`.
+    advised best action, ``reuse`` a :class:`fconcepts.transfer.PolicyReuse`,
+    ``count_bonus`` the beta of the visit-count bonus in the target's own softmax
+    (:func:`fconcepts.reference.bonus_values`; 0: none).
     """
     rng, events = Xoshiro256(rng_state), Counter()
     if state is None:
@@ -388,6 +392,9 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
                 if optimal is not None and optimal[s_w, vals.index(max(vals))]:
                     good += 1
                     level_optimal[level] += 1
+            elif count_bonus > 0.0:
+                events["bonus"] += 1
+                a = softmax_sample(bonus_values(Q[s], C[s], count_bonus), tau, rng)
             else:
                 a = softmax_sample([float(x) for x in Q[s]], tau, rng)
             s2_w, r, done, _ = step(world, s_w, a, rng)

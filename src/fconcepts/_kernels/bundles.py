@@ -90,6 +90,9 @@ class LearnParams(NamedTuple):
     max_steps: int  # step cap of an episode
     n_episodes: int  # episodes of this call
     counter0: int  # n at the start of this call (episodes or steps already done)
+    # count-bonus (exploration-only control): the learner's own softmax is over
+    # Q(s, a) + count_bonus / sqrt(C(s, a) + 1); 0: the paper's learner (SPEC 2)
+    count_bonus: float
 
 
 class Advice(NamedTuple):
@@ -192,6 +195,7 @@ class Scratch(NamedTuple):
     adv: np.ndarray  # (m,) the values localisation advises
     filt: np.ndarray  # (X,) localisation: the filter of the current state
     pred: np.ndarray  # (X,) and its prediction of the next
+    bonus: np.ndarray  # (m,) count-bonus: Q(s) plus each action's visit-count bonus
 
 
 def no_advice(n_actions: int) -> Advice:

@@ -87,8 +87,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
         The learner's Q, U, C and Welford accumulators, updated in place.
     params : LearnParams
         alpha, gamma, K, U0, the temperature ``tau_scale * exp(-tau_decay * n) + tau_min``
-        (n from ``counter0``: episodes, or steps with ``tau_by_steps``), the step cap and the
-        number of episodes.
+        (n from ``counter0``: episodes, or steps with ``tau_by_steps``), the step cap, the
+        number of episodes and ``count_bonus`` (beta): when positive, the learner's own
+        softmax (not an advised or reused step) is over ``Q(s, a) + beta / sqrt(C(s, a) + 1)``
+        instead of ``Q(s, a)``, with the same single draw; the updates do not change.
     advice : Advice
         The source hierarchy (``H = 0``: no transfer) advising a state while its most-tried
         action has ``M < advice.advise_visits`` visits (SPEC 7): level ``H - M`` (or level 1,
@@ -148,8 +150,9 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     src_best = _source_best(ident, gate, m)
     n_x = ident.prior.shape[0]
     scratch = Scratch(np.empty(m), np.empty(m), np.empty(advice.center_q_t.shape[1]),
-                      np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x))
+                      np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x), np.empty(m))
     point_q, point_w, buf, adv = scratch.point_q, scratch.point_w, scratch.buf, scratch.adv
+    bonus, bonus_vals = params.count_bonus, scratch.bonus
     dist = scratch.dist
     filt, pred = scratch.filt, scratch.pred
     src_q = ident.src_q
@@ -207,6 +210,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                     if optimal[s_w, best]:
                         good += 1
                         level_optimal[level] += 1
+            elif bonus > 0.0:  # count-bonus: the bonus chooses, the update stays eq. 1's
+                for i in range(m):
+                    bonus_vals[i] = Q[s, i] + bonus / np.sqrt(C[s, i] + 1.0)
+                a = _softmax_sample(bonus_vals, tau, rng_state, buf)
             else:
                 a = _softmax_sample(Q[s], tau, rng_state, buf)
             # -- world step: the world moves, the agent perceives where it went
