@@ -6,6 +6,11 @@ k's seed into a :class:`RunSetup`: the target's initial Q, an optional transfer 
 optional policy reuse. Run k of every condition draws from the same seed, so conditions are
 compared run by run. Conditions marked ``uses_mapping`` need the true world-state mapping that
 the paper's method does without; they are references, never the method.
+
+The exploration-only controls (issue 13: ``optimistic``, ``count-bonus``) carry nothing of the
+source: they read the world's rewards (:func:`value_bound`, :func:`reward_magnitude`) and the
+target learner's gamma, so that a transfer condition's gain can be set against what a mere
+change of exploration gives.
 """
 
 from __future__ import annotations
@@ -56,6 +61,9 @@ class ConditionParams:
         pi-reuse: probability of following the past policy at an episode's start.
     reuse_upsilon : float
         pi-reuse: decay of that probability per step.
+    count_bonus_beta : float or None
+        count-bonus: beta of the bonus beta / sqrt(C + 1) added to Q in action selection
+        (None: the rule, the world's largest |reward|; see count_bonus_beta()).
     """
 
     # the defaults are those of the functions the conditions call (their one home)
@@ -68,6 +76,7 @@ class ConditionParams:
     model_level: int = _default(ident.model_matching, "level")
     reuse_psi: float = _default(PolicyReuse, "psi")
     reuse_upsilon: float = _default(PolicyReuse, "upsilon")
+    count_bonus_beta: float | None = None
 
     def __post_init__(self) -> None:
         require(0.0 < self.localisation_eps < 1.0,
@@ -81,6 +90,12 @@ class ConditionParams:
         require(self.signature_noise > 0.0, "signature_noise must be > 0")
         require(0.0 <= self.reuse_psi <= 1.0 and 0.0 <= self.reuse_upsilon <= 1.0,
                 "reuse_psi and reuse_upsilon must lie in [0, 1]")
+        beta = self.count_bonus_beta
+        require(beta is None or (isinstance(beta, int | float | np.integer | np.floating)
+                                 and not isinstance(beta, bool) and np.isfinite(beta)
+                                 and beta >= 0.0),
+                "count_bonus_beta must be a finite number >= 0 (or None: the world's largest "
+                f"|reward|), got {beta!r}")
 
 
 @dataclass(frozen=True)
@@ -100,6 +115,7 @@ class CaseContext:
     transfer_tau: float | None = None
     source_model: SourceModel | None = None  # the source's own empirical model (issue 7)
     params: ConditionParams = field(default_factory=ConditionParams)
+    gamma: float | None = None  # the target learner's discount (optimistic's value bound)
 
     @property
     def n_target_ids(self) -> int:
@@ -134,11 +150,14 @@ class CaseContext:
 
 @dataclass(frozen=True)
 class RunSetup:
-    """How one target run starts and acts."""
+    """How one target run starts and acts: its initial Q, a transfer policy, a policy reuse,
+    and the beta of a visit-count exploration bonus (``QLearner.learn(count_bonus=...)``; 0:
+    none)."""
 
     q_init: np.ndarray | None = None
     transfer: TransferPolicy | None = None
     reuse: PolicyReuse | None = None
+    count_bonus: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -179,6 +198,92 @@ def _shuffled(ctx, seed):
     p = TransferPolicy(shuffled_arrays(ctx.hierarchy.to_arrays(), seeding.shuffled(seed)),
                        tau=ctx.transfer_tau)
     return RunSetup(p.initial_q(), p)
+
+
+# -- exploration-only controls (issue 13). They read the world's outcome rewards and the
+# target learner's gamma, never the source's tables, its hierarchy or a mapping.
+
+def _outcome_rewards(world: FiniteWorld) -> tuple[np.ndarray, np.ndarray]:
+    """The rewards of the world's outcomes that can happen (probability > 0): of those that
+    go on and of those that end the episode."""
+    live = world.prob > 0.0
+    return world.reward[live & ~world.terminal], world.reward[live & world.terminal]
+
+
+def value_bound(world: FiniteWorld, gamma: float) -> float:
+    """The largest discounted return an episode of ``world`` can collect, from its outcome
+    rewards and terminal flags alone (no dynamics; nothing of the source): the ``optimistic``
+    control's initial Q.
+
+    An episode is a run of outcomes that go on, each with reward at most ``a`` (the largest
+    reward of such an outcome), ended or not by one that ends it, with reward at most ``b``.
+    Ended at step T its return is at most ``a (1 - gamma^(T-1)) / (1 - gamma) + gamma^(T-1)
+    b``; never ended, ``a / (1 - gamma)``. The supremum over T is::
+
+        bound = max(b, a / (1 - gamma))
+
+    (without ``b`` when no outcome ends an episode, without the second term when every outcome
+    does), so ``bound >= Q*(s, a)`` for every pair. It is the usual ``r_max / (1 - gamma)``
+    (``r_max`` the largest reward of any outcome) when the largest reward can be had without
+    ending the episode, and tighter when it ends it: the paper's taxi (its +100 pickup goes
+    on) gets ``100 / (1 - 0.9) = 1000``; the grid world (+100 only on entering the goal,
+    which ends the episode; -1 and -10 otherwise) gets 100, not 1000. With every reward <= 0
+    the bound is <= 0 (``r_max`` itself when the best reward ends the episode): an episode can
+    only lose by going on.
+
+    ``gamma = 1``: ``a / (1 - gamma)`` is taken as 0 for ``a = 0`` and -inf for ``a < 0`` (a
+    never-ending episode loses without bound); ``a > 0``, or ``a < 0`` with no outcome that
+    ends an episode, has no finite bound: an error says so (use gamma < 1).
+    """
+    require(0.0 <= gamma <= 1.0, f"gamma must lie in [0, 1], got {gamma}")
+    go_on, end = _outcome_rewards(world)
+    b = float(end.max()) if end.size else -np.inf
+    a = float(go_on.max()) if go_on.size else -np.inf
+    if gamma < 1.0 or a == -np.inf:
+        forever = a / (1.0 - gamma) if gamma < 1.0 else -np.inf
+    else:
+        forever = np.inf if a > 0.0 else (0.0 if a == 0.0 else -np.inf)
+    bound = max(b, forever)
+    require(np.isfinite(bound),
+            f"optimistic: {world.name} has no finite value bound at gamma = {gamma} "
+            + ("(a reward > 0 that does not end the episode can be collected forever)"
+               if bound > 0 else "(no outcome ends an episode and every reward is < 0)")
+            + "; use gamma < 1")
+    return float(bound)
+
+
+def reward_magnitude(world: FiniteWorld) -> float:
+    """The world's largest |reward| over the outcomes that can happen (probability > 0)."""
+    go_on, end = _outcome_rewards(world)
+    return float(np.abs(np.concatenate([go_on, end])).max(initial=0.0))
+
+
+def count_bonus_beta(world: FiniteWorld, params: ConditionParams | None = None) -> float:
+    """The beta of the ``count-bonus`` control: ``params.count_bonus_beta`` if given, else
+    the rule ``beta = max |r|``, the world's largest |reward| (:func:`reward_magnitude`).
+
+    Why this rule. The bonus ``beta / sqrt(C(s, a) + 1)`` is added to Q, so beta must be in
+    the world's reward units (a fixed number would swamp a world of rewards of 0.01 and vanish
+    in one of 1000); the largest |reward| is the one scale every world has, read from its
+    outcome table before anything runs, never tuned on results. With it, a state's untried
+    action outranks a once-tried one by ``0.29 beta`` (29 in the paper's worlds, beta = 100,
+    against temperatures of 1 to 2: the softmax tries a state's actions about once each before
+    their values decide), and the bonus gap between ``c`` and ``c + 1`` visits, about ``beta /
+    (2 (c + 1)^1.5)``, falls below the paper's step reward (1) after about 13 visits. A world
+    whose rewards are all 0 gets beta = 0: the paper's learner.
+    """
+    given = None if params is None else params.count_bonus_beta
+    return reward_magnitude(world) if given is None else float(given)
+
+
+def _optimistic(ctx, seed):
+    require(ctx.gamma is not None, "optimistic needs the target learner's gamma "
+                                   "(CaseContext.gamma)")
+    return RunSetup(np.full(ctx.world.n_actions, value_bound(ctx.world, ctx.gamma)))
+
+
+def _count_bonus(ctx, seed):
+    return RunSetup(count_bonus=count_bonus_beta(ctx.world, ctx.params))
 
 
 def _oracle_q(ctx, seed):
@@ -306,6 +411,14 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
               False, _top_init),
     Condition("shuffled", "the paper's method with action_values permuted among the concepts "
               "of each level (control)", False, _shuffled),
+    Condition("optimistic", "Q initialised everywhere to the world's value bound (the largest "
+              "discounted return its outcome rewards allow: max(b, a / (1 - gamma)), a and b "
+              "the largest rewards of outcomes that go on and that end the episode); the "
+              "paper's learner otherwise (exploration-only control)", False, _optimistic),
+    Condition("count-bonus", "the paper's learner choosing by softmax over Q(s,a) + beta / "
+              "sqrt(C(s,a) + 1), beta = count_bonus_beta (default: the world's largest "
+              "|reward|, its reward scale); updates unchanged (exploration-only control)",
+              False, _count_bonus),
     Condition("oracle-q", "Q initialised from the source's Q through the true mapping "
               "(known-mapping bound)", True, _oracle_q),
     Condition("pi-reuse", "probabilistic policy reuse of the source's greedy policy through "

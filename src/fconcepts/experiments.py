@@ -363,7 +363,8 @@ def case_context(cfg: ProtocolConfig, world: FiniteWorld, perceptions: dict[str,
     """What every run of the case shares (see :mod:`fconcepts.conditions`)."""
     return CaseContext(world, source.hierarchy, source.Q, source.U,
                        perceptions["source"].percept, perceptions["target"].percept,
-                       cfg.transfer_tau, source.model, cfg.condition_params)
+                       cfg.transfer_tau, source.model, cfg.condition_params,
+                       cfg.learner.gamma)
 
 
 def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
@@ -384,7 +385,7 @@ def run_one(cfg: ProtocolConfig, ctx: CaseContext, seed: np.random.SeedSequence,
         agent = QLearner(ctx.world, ctx.target_percept, cfg.learner, q_init=setup.q_init)
         res = agent.learn(cfg.episodes, seed=seed, transfer=setup.transfer,
                           optimal=optimal if setup.transfer is not None else None,
-                          reuse=setup.reuse)
+                          reuse=setup.reuse, count_bonus=setup.count_bonus)
         g = greedy_check(ctx.world, ctx.target_percept, agent.Q, cfg.greedy_episodes,
                          seeding.greedy(seed), cfg.learner.max_steps)
         for f in LEARN_FIELDS:
