@@ -92,9 +92,11 @@ def small(name: str) -> SimpleNamespace:
     target = rng.permutation(world.n_states)
     if k == 1:
         target = np.minimum(target, world.n_states - 2)  # ids 6 and 7 become one id
+    learner = LearnerConfig(max_steps=30)
     ctx = CaseContext(world, hierarchy, src.Q, src.U, np.arange(world.n_states), target,
-                      source_model=model, params=ConditionParams(short_advice=2))
-    return SimpleNamespace(ctx=ctx, learner=LearnerConfig(max_steps=30),
+                      source_model=model, params=ConditionParams(short_advice=2),
+                      gamma=learner.gamma)
+    return SimpleNamespace(ctx=ctx, learner=learner,
                            optimal=optimal_actions(world, 0.9),
                            seed=np.random.SeedSequence(k), episodes=6)
 
@@ -177,6 +179,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "posterior-sampling": {"sampled"}, "localisation-handover": {"handover"},
     "localisation-explore": {"handover"}, "scaled-handover": {"handover"},
     "oracle-state": {"oracle_state"}, "oracle-state-short": {"oracle_state"},
+    "count-bonus": {"bonus"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},
@@ -196,12 +199,12 @@ def run_both(context, setup: RunSetup, episodes: int | None = None):
     policy = setup.transfer
     optimal = context.optimal if policy is not None else None
     res = agent.learn(n, seed=context.seed, transfer=policy, optimal=optimal,
-                      reuse=setup.reuse)
+                      reuse=setup.reuse, count_bonus=setup.count_bonus)
     state = ri.start_state(None if policy is None else policy.identification, agent.n_ids,
                            ctx.world.n_actions)
     ref = ri.run_episodes(ctx.world, ctx.target_percept, *tables.values(),
                           rng_state(context.seed), context.learner, n, policy, state,
-                          optimal, setup.reuse)
+                          optimal, setup.reuse, count_bonus=setup.count_bonus)
     return agent, res, ref, tables, state
 
 
