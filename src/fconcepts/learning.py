@@ -12,6 +12,10 @@ returns a *run* whose ``bundles()`` are the advice (a source hierarchy and its s
 7), the identification inputs and the run's own identification state. A policy creates a fresh
 run (fresh identification state) each time; a run's ``start_run`` returns the run itself, so
 passing the run again (``LearningResult.transfer_run``) continues it.
+
+One exploration option belongs to the learner itself: ``QLearner.learn(count_bonus=beta)``
+chooses its own actions by softmax over ``Q(s, a) + beta / sqrt(C(s, a) + 1)`` (the
+``count-bonus`` control of :mod:`fconcepts.conditions`); the updates stay eq. 1, 4 and 5.
 """
 
 from __future__ import annotations
