@@ -234,6 +234,18 @@ def test_new_conditions_are_deterministic_under_their_seed(grid, name):
     np.testing.assert_array_equal(out[0].Q, out[1].Q)
 
 
+class _RewardsOnly:
+    """A world's outcome rewards (their probabilities, whether they end the episode) and its
+    action count: what the exploration-only controls read; no dynamics, start or states."""
+
+    def __init__(self, world):
+        for name in ("n_actions", "prob", "reward", "terminal", "name"):
+            setattr(self, name, getattr(world, name))
+
+    def __getattr__(self, name):
+        raise AssertionError(f"a mapping-free condition read ctx.world.{name}")
+
+
 class _SourceOnly:
     """The case context without anything indexed by world states or giving the mapping."""
 
@@ -241,8 +253,9 @@ class _SourceOnly:
 
     def __init__(self, ctx):
         for name in ("hierarchy", "source_Q", "source_U", "source_model", "transfer_tau",
-                     "params"):  # params: the conditions' parameters (scalars only)
+                     "params", "gamma"):  # params, gamma: scalars only
             setattr(self, name, getattr(ctx, name))
+        self.world = _RewardsOnly(ctx.world)
 
     def __getattr__(self, name):
         raise AssertionError(f"a mapping-free condition read ctx.{name}")

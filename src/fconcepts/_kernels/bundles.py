@@ -195,7 +195,6 @@ class Scratch(NamedTuple):
     adv: np.ndarray  # (m,) the values localisation advises
     filt: np.ndarray  # (X,) localisation: the filter of the current state
     pred: np.ndarray  # (X,) and its prediction of the next
-    bonus: np.ndarray  # (m,) count-bonus: Q(s) plus each action's visit-count bonus
 
 
 def no_advice(n_actions: int) -> Advice:

@@ -150,9 +150,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     src_best = _source_best(ident, gate, m)
     n_x = ident.prior.shape[0]
     scratch = Scratch(np.empty(m), np.empty(m), np.empty(advice.center_q_t.shape[1]),
-                      np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x), np.empty(m))
+                      np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x))
     point_q, point_w, buf, adv = scratch.point_q, scratch.point_w, scratch.buf, scratch.adv
-    bonus, bonus_vals = params.count_bonus, scratch.bonus
+    bonus = params.count_bonus
+    bonus_vals = np.empty(m)  # count-bonus: Q(s) plus each action's bonus (this loop's only)
     dist = scratch.dist
     filt, pred = scratch.filt, scratch.pred
     src_q = ident.src_q
