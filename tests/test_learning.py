@@ -113,10 +113,12 @@ def test_kernel_matches_reference_bit_for_bit(seed, wseed, unit):
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), wseed=st.integers(0, 1000))
-def test_greedy_rollouts_match_reference_bit_for_bit(seed, wseed):
+@given(seed=st.integers(0, 2**32 - 1), wseed=st.integers(0, 1000), goal=st.booleans())
+def test_greedy_rollouts_match_reference_bit_for_bit(seed, wseed, goal):
     world = random_world(wseed)
     rng = np.random.default_rng(wseed)
+    if goal:  # a success predicate: only the terminal outcomes of some outcomes succeed
+        world = world.with_success(world.terminal & (rng.random(world.terminal.size) < 0.5))
     percept = rng.integers(0, 4, world.n_states)  # an aliasing sensor: 4 ids
     Q = rng.normal(size=(4, world.n_actions)).round(1)  # rounded: ties happen
     n, cap = 12, 25

@@ -120,8 +120,10 @@ def step(world, s_w: int, a: int, rng: Xoshiro256) -> tuple[int, float, bool, in
 
 def greedy_rollouts(world, percept, Q, n_episodes, max_steps, rng_state):
     """Pure-Python greedy roll-outs of ``Q`` (ties: lowest action): (returns, lengths,
-    success) per episode."""
+    success) per episode; success is the world's predicate on the ending outcome
+    (``world.success_outcomes``: any terminal one when the world gives none)."""
     rng = Xoshiro256(rng_state)
+    goal = [bool(v) for v in world.success_outcomes]
     start = [float(p) for p in world.start]
     returns, lengths, success = [], [], []
     for _ in range(n_episodes):
@@ -129,11 +131,11 @@ def greedy_rollouts(world, percept, Q, n_episodes, max_steps, rng_state):
         while steps < max_steps:
             row = [float(v) for v in Q[int(percept[s_w])]]
             a = row.index(max(row))
-            s_w, r, end, _ = step(world, s_w, a, rng)
+            s_w, r, end, k = step(world, s_w, a, rng)
             ret += r
             steps += 1
             if end:
-                done = True
+                done = goal[k]
                 break
         returns.append(ret)
         lengths.append(steps)
