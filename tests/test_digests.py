@@ -3,7 +3,10 @@ redesign reproduces, bit for bit, the digests stored before the redesign (``test
 
 The stored file ``tests/data/digests_compare.json`` was written by the code as it stood before
 the redesign issue; a refactoring that moves any number of any per-run array, of the source's
-tables, of any concept or of any metric fails here, naming what moved.
+tables, of any concept or of any metric fails here, naming what moved. Its "metrics" part was
+stored again with the statistics issue (13), which changed the metrics on purpose (paired BCa
+intervals from one resampling, new rows, Holm); the runs, sources and concepts it reduces are
+those stored before the redesign, unchanged.
 """
 
 import json
