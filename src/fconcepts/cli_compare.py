@@ -27,15 +27,30 @@ def add_baseline(cfg: ProtocolConfig) -> ProtocolConfig:
 
 
 def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
-    """Run one case's conditions and write its metrics and tables."""
-    from fconcepts.compare import write_compare
+    """Run one case's conditions and write its metrics and tables (with ``--sources K``:
+    once per source, then the tables pooled over the sources)."""
+    from fconcepts.compare import pool, write_compare
     from fconcepts.reproduce import run_case as run
+    from fconcepts.sensitivity import _other_sources
 
-    res = run(cfg, Path(args.out), jobs=jobs, overwrite=args.overwrite,
-              figures=not args.no_figures)
-    rows = write_compare(res, n_resamples=args.resamples, figures=not args.no_figures)
-    print(f"{res.config.spec.name}: {len(cfg.conditions)} conditions x {cfg.runs} runs in "
-          f"{res.seconds:.1f} s -> {res.folder / 'compare.md'}", flush=True)
+    figures = not args.no_figures
+    if args.sources == 1:
+        res = run(cfg, Path(args.out), jobs=jobs, overwrite=args.overwrite, figures=figures)
+    else:
+        folder = Path(args.out) / f"{cfg.spec.name}-{args.sources}-sources"
+        results = []
+        for seed in (cfg.source_seed, *_other_sources(cfg, args.sources - 1)):
+            one = cfg.with_(source_seed=seed)
+            label = "spawned" if seed is None else seed
+            results.append(run(one, folder / f"source-{label}", jobs=jobs,
+                               overwrite=args.overwrite, figures=figures))
+            write_compare(results[-1], n_resamples=args.resamples, figures=figures)
+        folder.mkdir(parents=True, exist_ok=True)
+        res = pool(results, folder)
+    rows = write_compare(res, n_resamples=args.resamples, figures=figures)
+    print(f"{res.config.spec.name}: {len(cfg.conditions)} conditions x {cfg.runs} runs"
+          + (f" x {args.sources} sources" if args.sources > 1 else "")
+          + f" in {res.seconds:.1f} s -> {res.folder / 'compare.md'}", flush=True)
     return rows
 
 
@@ -52,6 +67,11 @@ def finish(outs: list, cfgs: list[ProtocolConfig], args: argparse.Namespace) -> 
 def _extra(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resamples", type=number_type(int, "--resamples", 1), default=1000,
                    help="bootstrap resamples per interval (default 1000)")
+    p.add_argument("--sources", type=number_type(int, "--sources", 1), default=1,
+                   help="train K sources (the protocol's and K - 1 others: 1001.. in "
+                        "development, the next evaluation indices' under --evaluation), run "
+                        "the same paired runs with each, and pool the tables with a nested "
+                        "bootstrap over sources then runs (default 1)")
 
 
 COMMAND = ExperimentCommand(

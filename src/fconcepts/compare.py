@@ -12,10 +12,15 @@ from __future__ import annotations
 import csv
 import io
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
 
 from fconcepts import statistics as st
 from fconcepts.conditions import CONDITIONS, EXPLORATION, GROUPS, group, uses_source
+from fconcepts.errors import require
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.io import atomic_write_text
 from fconcepts.metrics import FINAL_EPISODES, JUMPSTART_EPISODES, PAPER_LEVELS, SMOOTHING, Metric
@@ -69,7 +74,40 @@ def case_metrics(result, n_resamples: int = 1000) -> list[Metric]:
     return transfer_metrics(result.config.spec.name, returns, advice, greedy, baseline=BASELINE,
                             n_resamples=n_resamples, seed=result.config.seeds.bootstrap(),
                             lengths=lengths, source_steps=source_steps(result.source),
-                            uses_source=_uses_source, controls=EXPLORATION)
+                            uses_source=_uses_source, controls=EXPLORATION,
+                            groups=getattr(result, "groups", None))
+
+
+@dataclass
+class PooledResult:
+    """Several finished cases that differ only in their source, pooled run by run: the runs
+    of source j are a group of the nested resampling (sources, then runs within each)."""
+
+    config: ProtocolConfig  # the first source's protocol
+    data: dict[str, dict[str, np.ndarray]]  # the sources' runs, one after the other
+    folder: Path
+    seconds: float
+    groups: np.ndarray  # the source of each run
+    source_seeds: tuple[int | None, ...]
+    source: SimpleNamespace  # ``steps``: the sources' mean training steps
+    success_rule: str = ""
+
+
+def pool(results: list, folder: Path) -> PooledResult:
+    """Pool the results of one protocol run with several sources (``compare --sources``)."""
+    require(len(results) >= 2, "pooling needs at least two sources")
+    first = results[0]
+    for r in results[1:]:
+        require(list(r.data) == list(first.data) and r.config.runs == first.config.runs,
+                "pooled sources must run the same conditions and runs")
+    data = {c: {f: np.concatenate([r.data[c][f] for r in results])
+                for f in first.data[c]} for c in first.data}
+    steps = [source_steps(r.source) for r in results]
+    mean_steps = None if any(s is None for s in steps) else float(np.mean(steps))
+    return PooledResult(first.config, data, Path(folder), sum(r.seconds for r in results),
+                        np.repeat(np.arange(len(results)), first.config.runs),
+                        tuple(r.config.source_seed for r in results),
+                        SimpleNamespace(steps=mean_steps), first.success_rule)
 
 
 def _uses_source(name: str) -> bool:
@@ -137,8 +175,7 @@ def cell(r: Metric | None) -> str:
         text += f" [{fmt_value(r.ci_low, r.metric)}, {fmt_value(r.ci_high, r.metric)}]"
     if r.p_holm is not None:
         text += f" (p {st.format_p(r.p_holm)})"
-    if r.ci_method.startswith(st.PERCENTILE) and "(" in r.ci_method \
-            and "time" not in r.metric:
+    if _fell_back(r):
         text += "\u2020"  # BCa undefined: the percentile interval (listed under the table)
     return text
 
@@ -180,11 +217,17 @@ def noninferiority_table(rows: list[Metric], conditions: list[str]) -> list[str]
     return lines
 
 
+def _fell_back(r: Metric) -> bool:
+    """Whether BCa was asked for and could not be used (times use the percentile interval by
+    design, the pooled tables the nested one)."""
+    return "time" not in r.metric and ("BCa undefined" in r.ci_method
+                                       or "resamples undefined" in r.ci_method)
+
+
 def fallback_lines(rows: list[Metric]) -> list[str]:
     """The intervals that are not BCa although BCa was asked for, and why."""
     out = [f"`{r.condition}` {r.metric}: {r.ci_method}" for r in rows
-           if r.ci_method.startswith(st.PERCENTILE) and "(" in r.ci_method
-           and "time" not in r.metric and r.condition != BASELINE]
+           if _fell_back(r) and r.condition != BASELINE]
     if not out:
         return []
     return ["\u2020 BCa undefined, the percentile interval instead: " + "; ".join(out) + "."]
@@ -227,14 +270,28 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
     cfg = result.config
     chosen = [f"- Chosen by looking at results: {c}." for c in cfg.chosen_lines()]
     exploration = [c for c in EXPLORATION if c in conditions]
+    pooled = getattr(result, "groups", None) is not None
+    runs_line = (f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition; "
+                 f"{cfg.seeds_line()}.")
+    if pooled:
+        seeds = ", ".join("spawned from the root" if s is None else str(s)
+                          for s in result.source_seeds)
+        runs_line = (f"Pooled over {len(result.source_seeds)} sources (source seeds {seeds}), "
+                     f"each with the same {cfg.runs} paired runs x {cfg.episodes} episodes "
+                     f"per condition; {cfg.seeds_line()} for the first. Every interval is a "
+                     "nested bootstrap: sources with replacement, then runs within each drawn "
+                     "source, so it covers the spread between sources; the per-source tables "
+                     "are in the sources' own folders.")
     lines = [
         f"# {cfg.spec.name}: conditions compared", "",
-        f"{cfg.runs} paired runs x {cfg.episodes} episodes per condition; {cfg.seeds_line()}."
+        runs_line +
         " Run k of every condition shares its seed, so every difference is paired run by run."
         f" Each cell: value [95 % interval] (p-value, Holm-corrected over the table's "
         "conditions); all intervals of the page come from one bootstrap resampling of the "
-        f"runs ({n_resamples} resamples): BCa where it is defined, the percentile interval "
-        "where it is not (marked \u2020 and listed).", "",
+        f"runs ({n_resamples} resamples): "
+        + ("nested percentile intervals, and bootstrap tests." if pooled else
+           "BCa where it is defined, the percentile interval where it is not (marked \u2020 "
+           "and listed)."), "",
         f"- Planned comparisons: {PLANNED}.",
         *chosen, "",
         *([] if BASELINE in conditions else [

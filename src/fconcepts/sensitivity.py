@@ -75,12 +75,13 @@ def variants(base: ProtocolConfig) -> list[Variant]:
     return out
 
 
-def _other_sources(b: ProtocolConfig) -> list[int]:
-    """The source seeds of the ``source_seed`` group: 1001.. in development, the sources of
-    the next evaluation indices under the evaluation protocol (SPEC 10)."""
+def _other_sources(b: ProtocolConfig, n: int = N_SOURCES) -> list[int]:
+    """The source seeds of the ``source_seed`` group (and of ``compare --sources``): 1001..
+    in development, the sources of the next evaluation indices under the evaluation protocol
+    (SPEC 10)."""
     if b.evaluation is None:
-        return [1000 + k for k in range(1, N_SOURCES + 1)]
-    return [seeding.evaluation(b.evaluation + k)[1] for k in range(1, N_SOURCES + 1)]
+        return [1000 + k for k in range(1, n + 1)]
+    return [seeding.evaluation(b.evaluation + k)[1] for k in range(1, n + 1)]
 
 
 @dataclass(frozen=True)

@@ -303,15 +303,25 @@ class _Rows:
         self.row(metric, self.t.res.estimate(st.mean_of(values)), None)
 
     def diff(self, metric: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """A paired difference of per-run values: its interval and p-value (the paired
+        t-test; with pooled sources, the nested bootstrap's test, since runs of one source
+        are not independent of each other)."""
         d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-        self.row(metric, self.t.res.estimate(st.mean_of(d)), st.t_p_value(d))
+        res = self.t.res
+        p = st.bootstrap_p(res.replicates(st.mean_of(d))) if res.nested else st.t_p_value(d)
+        self.row(metric, res.estimate(st.mean_of(d)), p)
         return d
 
     def noninferior(self, metric: str, d: np.ndarray, margin: float) -> None:
-        e = self.t.res.lower_bound(st.mean_of(d), NONINFERIORITY_CONFIDENCE)
+        res = self.t.res
+        e = res.lower_bound(st.mean_of(d), NONINFERIORITY_CONFIDENCE)
+        if res.nested:  # the share of nested resamples at or below -margin
+            reps = res.replicates(st.mean_of(d))
+            p = (np.count_nonzero(reps <= -margin) + 1) / (reps.size + 1)
+        else:
+            p = st.t_p_value(d, null=-margin, side="greater")
         self.t.rows.append(Metric(self.t.case, self.name, metric, e.low, None, None,
-                                  None if self.is_base else
-                                  st.t_p_value(d, null=-margin, side="greater"), None,
+                                  None if self.is_base else p, None,
                                   f"one-sided {NONINFERIORITY_CONFIDENCE:.0%} lower bound "
                                   f"({e.method}), margin -{margin:g}"))
 
