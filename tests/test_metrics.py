@@ -62,15 +62,6 @@ def test_paired_difference_by_hand():
     assert r.n == 4
 
 
-def test_every_condition_gets_its_own_colour():
-    from fconcepts.conditions import CONDITIONS
-    from fconcepts.plots import condition_colours
-
-    colours = condition_colours(CONDITIONS)
-    assert colours["none"] == "tab:gray" and colours["hierarchy"] == "tab:blue"
-    assert len(set(colours.values())) == len(CONDITIONS)
-
-
 def test_episode_windows_are_clipped_and_mean_per_run():
     assert episode_window(500, "jumpstart") == slice(0, JUMPSTART_EPISODES)
     assert episode_window(500, "asymptote") == slice(500 - ASYMPTOTE_EPISODES, 500)

@@ -103,17 +103,9 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
     rows = case_metrics(result, n_resamples)
     atomic_write_text(folder / "metrics.csv", metrics_csv(rows))
     conditions = list(result.data)
-    fig = []
     if figures:
-        from fconcepts import plots
-
-        curves = {c: result.data[c]["returns"] for c in conditions}
-        fig = [plots.save(plots.plot_curves(curves, title=f"{result.config.spec.name}: all "
-                                                          "conditions"),
-                          folder / "curves_all.png"),
-               plots.save(plots.plot_curves(curves, first=50,
-                                            title=f"{result.config.spec.name}: first 50 episodes"),
-                          folder / "curves_all_first50.png")]
+        from fconcepts import figures as figs
+    fig = figs.compare_figures(result) if figures else []
     cfg = result.config
     chosen = [f"- Chosen by looking at results: {c}." for c in cfg.chosen_lines()]
     lines = [

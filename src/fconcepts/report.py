@@ -153,6 +153,8 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     # the levels are fractions of none's curve: without none they are not measured
     tab = threshold_table(curves, baseline="none", n_boot=500, seed=cfg.seed) \
         if "none" in curves else None
+    if figures:
+        from fconcepts.figures import make_figures
     figs = make_figures(result, world, perceptions) if figures else []
     case = cases.get(cfg.case)
     paper_points = case.paper_points
@@ -198,65 +200,3 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
     atomic_write_text(path, "\n".join(lines) + "\n")
     return path
 
-
-def make_figures(result, world, perceptions) -> list[Path]:
-    """The case's PNG figures; returns their paths."""
-    from fconcepts import plots
-
-    cfg, folder = result.config, result.folder
-    case = cases.get(cfg.case)
-    curves = {c: result.data[c]["returns"] for c in result.data}
-    paper = f" (paper {case.paper_figure})" if case.paper_figure else ""
-    out = [plots.save(plots.plot_curves(curves, title=f"{case.name}: learning curves{paper}"),
-                      folder / "curves.png"),
-           plots.save(plots.plot_curves(curves, first=50, title=f"{case.name}: first 50 "
-                                                                "episodes"),
-                      folder / "curves_first50.png")]
-    out += _world_figures(case, case_options(cfg), folder)
-    if case.concept_figures and world.n_actions == 3:  # the 3-D figures need three actions
-        out += _concept_figures(result, folder)
-    return out
-
-
-def _world_figures(case: cases.Case, options: dict, folder: Path) -> list[Path]:
-    """``map.png``: the case's picture (none for a case that does not draw)."""
-    if case.draw is None:
-        return []
-    from fconcepts.worlds import render
-
-    return [render.save_world_png(folder / "map.png", case, **options)]
-
-
-def _concept_figures(result, folder: Path) -> list[Path]:
-    import matplotlib.pyplot as plt
-
-    from fconcepts import plots
-
-    h = result.source.hierarchy
-    Q = result.source.Q
-    L = np.linalg.norm(Q, axis=1)
-    rows = np.flatnonzero(L > 0)
-    lab = np.full(Q.shape[0], -1)
-    for c in h.levels[0].concepts:
-        lab[np.asarray(c.states, dtype=int)] = c.id
-    keep = rows[lab[rows] >= 0]
-    q = Q[keep] / L[keep, None]
-    centers = np.array([c.center_q for c in h.levels[0].concepts])
-    out = [plots.save(plots.plot_points_3d(q, lab[keep], centers,
-                                           title="functional points by level-1 concept "
-                                                 "(paper Fig. 4)"),
-                      folder / "functional_points.png")]
-    picks = sorted({min(len(h.levels), k) for k in (2, len(h.levels) // 2 + 1,
-                                                     len(h.levels) - 1)})
-    fig = plt.figure(figsize=(5 * len(picks), 5))
-    for i, lv in enumerate(picks):
-        ax = fig.add_subplot(1, len(picks), i + 1, projection="3d")
-        lab_l = np.full(Q.shape[0], -1)
-        for c in h.levels[lv - 1].concepts:
-            lab_l[np.asarray(c.states, dtype=int)] = c.id
-        cen = np.array([c.center_q for c in h.levels[lv - 1].concepts])
-        plots.plot_points_3d(q, lab_l[keep], cen, ax=ax,
-                             title=f"level {lv} (eps {h.levels[lv - 1].eps:g}): "
-                                   f"{len(cen)} concepts")
-    out.append(plots.save(fig, folder / "concept_levels.png"))
-    return out
