@@ -23,6 +23,7 @@ import matplotlib as mpl
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from fconcepts import conditions
 from fconcepts.errors import InputError, require
@@ -41,7 +42,7 @@ STYLE = {"font.size": 8, "axes.titlesize": 9, "axes.labelsize": 8, "xtick.labels
 #: Okabe and Ito's colour-blind-safe qualitative palette, without its black (the baseline's)
 #: and with its yellow last (faint on white).
 OKABE_ITO = ("#0072B2", "#D55E00", "#009E73", "#E69F00", "#CC79A7", "#56B4E9", "#F0E442")
-GREYS = ("0.25", "0.5", "0.68")  # the controls: shades of grey, told apart by their markers
+GREYS = ("0.4", "0.55", "0.7")  # the controls: shades of grey, told apart by their markers
 MARKERS = ("o", "s", "^", "D", "v", "P")
 BASELINE_COLOUR = "black"
 PANEL = 6  # conditions per panel, at most
@@ -75,12 +76,13 @@ def _axes(ax, width: float = COLUMN, height: float = 2.4):
 
 
 def condition_group(name: str) -> str:
-    """:func:`fconcepts.conditions.group`, with a name it does not know (a user's own
-    condition) counted as mapping-free."""
+    """:func:`fconcepts.conditions.group`; a control of :data:`fconcepts.conditions.CONTROLS`
+    not (yet) defined is a control, any other name it does not know (a user's own condition)
+    mapping-free."""
     try:
         return conditions.group(name)
     except InputError:
-        return "mapping-free"
+        return "control" if name in conditions.CONTROLS else "mapping-free"
 
 
 def panels(names: Sequence[str], size: int = PANEL,
@@ -171,6 +173,7 @@ def _lines(ax, curves: Mapping[str, np.ndarray], styles: dict, first: int | None
         ax.plot(ep, mean[:n], label=name, **st)
         ax.fill_between(ep, lo[:n], hi[:n], color=st["color"], alpha=0.18, lw=0)
     ax.set_xlim(1, max(2, n))
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # episodes
     ax.grid(alpha=0.3)
 
 
@@ -270,6 +273,8 @@ def curves_figure(curves: Mapping[str, np.ndarray], kind: str = "difference", *,
     inside; else double width, legends to the right.
     """
     require(kind in ("raw", "difference"), f"kind must be 'raw' or 'difference', got {kind!r}")
+    require(kind == "raw" or baseline in curves,
+            f"the difference figure needs the baseline {baseline!r} among the conditions")
     groups = panels(list(curves), panel_size, baseline) or [("", ())]
     wide = len(groups) > 1 or len(groups[0][1]) > 3
     with style():
@@ -289,7 +294,7 @@ def curves_figure(curves: Mapping[str, np.ndarray], kind: str = "difference", *,
             ax.set_ylabel("")
         axes[-1].set_xlabel("episode")
         if kind == "raw":
-            what = "mean return over runs with 95 % band (Student-t), unsmoothed"
+            what = "mean return over runs with 95\u00a0% band (Student-t), unsmoothed"
             fig.supylabel("return")
             if first is None and clip is not None:
                 floor, lowest, skip = _floor(curves, clip)
@@ -300,7 +305,7 @@ def curves_figure(curves: Mapping[str, np.ndarray], kind: str = "difference", *,
                              f"{skip}): earlier episodes reach {lowest:,.0f}")
         else:
             what = (f"paired difference to {baseline} (run k minus run k), trailing mean of "
-                    f"{window} episodes, mean over runs with 95 % band (Student-t)")
+                    f"{window} episodes, mean over runs with 95\u00a0% band (Student-t)")
             fig.supylabel(f"return minus {baseline}'s")
         fig.suptitle(_caption(title, f"{_runs(curves)}; {what}.", fig.get_figwidth()))
     return fig

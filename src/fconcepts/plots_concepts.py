@@ -94,7 +94,8 @@ class Projection:
         self.names = list(action_names) if action_names is not None else \
             [f"a{j}" for j in range(m)]
         angle = 2 * np.pi * np.arange(m) / m
-        self.corners = np.column_stack([np.sin(angle), np.cos(angle)])  # first corner on top
+        # the first corner on top; two actions: the plane of q itself (q lies on the circle)
+        self.corners = np.eye(2) if m == 2 else np.column_stack([np.sin(angle), np.cos(angle)])
         self.mean = q.mean(axis=0)
         _, s, vt = np.linalg.svd(q - self.mean, full_matrices=False)
         vt = np.vstack([vt, np.zeros((2, m))])[:2]
@@ -173,7 +174,7 @@ def plot_concept_map(h: Hierarchy, Q: np.ndarray, ax=None, level: int | None = N
     Q : ndarray of shape (n_states, n_actions)
         The source's Q table.
     ax : matplotlib Axes, optional
-        Where to draw (default: a new single-column figure).
+        Where to draw (default: a new double-column figure, the legend right of the map).
     level : int, optional
         The level the colours show.
     max_concepts : int
@@ -192,7 +193,7 @@ def plot_concept_map(h: Hierarchy, Q: np.ndarray, ax=None, level: int | None = N
     proj = Projection(q, projection, action_names)
     coarse = _Coarse(h, level, max_concepts)
     lab = labels(h, coarse.level, np.asarray(Q).shape[0])[rows]
-    ax = plots._axes(ax, plots.COLUMN, 3.2)
+    ax = plots._axes(ax, plots.DOUBLE, 3.2)
     with plots.style():
         xy = proj(q)
         for c in coarse.concepts:
