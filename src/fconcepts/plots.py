@@ -252,9 +252,11 @@ def _floor(curves: Mapping[str, np.ndarray], clip: float) -> tuple[float, float,
     """The raw view's lower limit (the lowest band after the first ``clip`` share of the
     episodes), the lowest band value of all, and the episodes the limit skips."""
     lows = {n: mean_band(x)[1] for n, x in curves.items()}
+    lowest = min(float(lo.min()) for lo in lows.values())
     skip = int(np.ceil(clip * next(iter(lows.values())).size))
-    floor = min(float(lo[skip:].min()) for lo in lows.values())
-    return floor, min(float(lo.min()) for lo in lows.values()), skip
+    if skip >= next(iter(lows.values())).size:  # too few episodes to clip any
+        return lowest, lowest, 0
+    return min(float(lo[skip:].min()) for lo in lows.values()), lowest, skip
 
 
 def curves_figure(curves: Mapping[str, np.ndarray], kind: str = "difference", *,
