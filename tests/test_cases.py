@@ -235,6 +235,10 @@ def test_docs_frozenlake_case(user_module, tmp_path, capsys):
     case = cases.get("frozen_cases:frozen")
     world, perceptions = case.make(slippery=False)
     assert world.n_states == 16 and world.n_actions == 4
+    # its own success predicate: the goal, not the holes (which end episodes too)
+    assert world.success_rule == "the goal G reached"
+    assert world.success_states().tolist() == [15]
+    assert world.terminal.sum() > world.success.sum() > 0
     for p in perceptions.values():
         assert not p.aliasing().has_aliasing
     assert cases.reward_scale_warning(world) is not None  # the paper's temperatures
@@ -273,7 +277,9 @@ def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path
 
     cfg = SimpleNamespace(case=f"{mod}:case", runs=runs, episodes=episodes, seed=3,
                           source_episodes=50, learner=LearnerConfig(), options={"n": 5},
-                          seeds_line=lambda: "development seeds (root seed 3)")
+                          seeds_line=lambda: "development seeds (root seed 3)",
+                          spec=SimpleNamespace(name="chain"),
+                          seeds=SimpleNamespace(bootstrap=lambda: 0))
     result = SimpleNamespace(config=cfg, source=source, folder=tmp_path, seconds=1.0,
                              optimal=None, data={"none": condition(0.0),
                                                  "hierarchy": condition(1.0)})
@@ -283,7 +289,7 @@ def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path
     assert "the paper: not reported" in report
     assert "## Episodes to reach x % of max reward\n" in report
     assert "The paper has no such table for this case." in report
-    assert "Mean return over episodes 1-10" in report and "over the last 12 episodes" in report
+    assert "Mean return over episodes 1-10" in report and "of the last 12 episodes" in report
     assert (tmp_path / "curves.png").exists() and not (tmp_path / "map.png").exists()
     assert not (tmp_path / "functional_points.png").exists()
 

@@ -190,6 +190,19 @@ def test_smooth_is_a_trailing_moving_mean():
         plots.smooth(x, 0)
 
 
+def test_the_window_is_the_one_of_the_times_to_threshold():
+    from fconcepts.metrics import JUMPSTART_EPISODES, SMOOTHING
+    from fconcepts.statistics import first_reach
+
+    assert plots.WINDOW == SMOOTHING == JUMPSTART_EPISODES
+    x = synthetic_curves(("none",), runs=6, episodes=40)["none"]
+    level = -500.0
+    hit = plots.smooth(x) >= level
+    times, observed = first_reach(x, level, plots.WINDOW)
+    assert observed.all()
+    np.testing.assert_array_equal(times, hit.argmax(axis=1) + 1)
+
+
 def test_the_difference_figure_draws_the_paired_smoothed_difference_and_its_band():
     curves = synthetic_curves(("none", "hierarchy", "oracle-q"), runs=7, episodes=30)
     ax = plots.plot_difference(curves, window=10)

@@ -20,8 +20,7 @@
 conditions, named ``curves_all*`` (``curves_all_difference.png``, ...), since ``compare``'s folder
 holds the reproduction's ``curves*`` too.
 
-Conditions are grouped in panels of at most six (:func:`fconcepts.plots.panels`). The drawing
-modules are imported when drawing: they are left out of the provenance code digest.
+Conditions are grouped in panels of at most six (:func:`fconcepts.plots.panels`).
 """
 
 from __future__ import annotations
@@ -31,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fconcepts import cases
+from fconcepts import cases, plots
+from fconcepts import plots_concepts as pc
 from fconcepts.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -60,8 +60,6 @@ def curve_figures(curves: dict[str, np.ndarray], folder: Path, stem: str, title:
     baseline : str
         The condition the differences are taken to.
     """
-    from fconcepts import plots
-
     window = plots.WINDOW if window is None else window
     folder = Path(folder)
     out = []
@@ -107,7 +105,6 @@ def _world_figures(case: cases.Case, options: dict, folder: Path) -> list[Path]:
     """``map.png``: the case's picture (none for a case that does not draw)."""
     if case.draw is None:
         return []
-    from fconcepts import plots
     from fconcepts.worlds import render
 
     return [plots.save(render.world_figure(case, **options), Path(folder) / "map.png")]
@@ -117,9 +114,6 @@ def _concept_figures(result, folder: Path, action_names=None, name: str = "") ->
     """``functional_points.png``, ``concept_levels.png`` and, for three actions,
     ``functional_points_3d.png`` (none when the hierarchy's states are no rows of the source's
     Q table, e.g. a hierarchy read from a file of points)."""
-    from fconcepts import plots
-    from fconcepts import plots_concepts as pc
-
     h, Q = result.source.hierarchy, np.asarray(result.source.Q)
     try:
         pc.functional_points(h, Q)

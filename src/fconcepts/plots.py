@@ -28,7 +28,7 @@ from matplotlib.ticker import MaxNLocator
 from fconcepts import conditions
 from fconcepts.errors import InputError, require
 from fconcepts.io import atomic_save_figure
-from fconcepts.metrics import JUMPSTART_EPISODES, mean_band
+from fconcepts.metrics import SMOOTHING, mean_band
 
 COLUMN, DOUBLE = 3.5, 7.2  # inches: a journal's single and double column
 #: The rcParams of every figure (:func:`style`): 8 pt text, 9 pt titles, TrueType fonts in the
@@ -46,9 +46,10 @@ GREYS = ("0.4", "0.55", "0.7")  # the controls: shades of grey, told apart by th
 MARKERS = ("o", "s", "^", "D", "v", "P")
 BASELINE_COLOUR = "black"
 PANEL = 6  # conditions per panel, at most
-#: Episodes of the moving mean of the difference figures: the jumpstart window, so that the
-#: value at episode 10 is the jumpstart of :mod:`fconcepts.metrics`.
-WINDOW = JUMPSTART_EPISODES
+#: Episodes of the difference figures' trailing moving mean: :data:`fconcepts.metrics.SMOOTHING`,
+#: the moving mean of the per-run times to threshold, and the jumpstart window, so that the
+#: value at episode 10 is the jumpstart.
+WINDOW = SMOOTHING
 CLIP = 0.1  # the raw curves' view starts at the lowest value after this share of episodes
 _GROUP_TITLES = {"baseline": "no transfer", "mapping-free": "mapping-free (solid)",
                  "known-mapping": "known-mapping references (dashed)", "control": "controls (grey)"}

@@ -22,8 +22,7 @@ centres (their representatives) are stars, the level-1 centres on request small 
 action. For three actions the unit sphere itself is drawn too (:func:`plot_sphere`).
 
 Every function takes ``ax=None`` and returns the axes, or builds and returns a figure; none
-shows. The style is :mod:`fconcepts.plots`' (imported when drawing: this module counts in
-:func:`fconcepts.provenance.code_digest`, which leaves ``plots`` out).
+shows. The style is :mod:`fconcepts.plots`'.
 """
 
 from __future__ import annotations
@@ -32,6 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fconcepts import plots
 from fconcepts.errors import require
 from fconcepts.hierarchy import Hierarchy
 
@@ -42,12 +42,6 @@ CONCEPT_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#56B4E9", "#CC79
                    "#000000")
 OTHER = "#BBBBBB"
 PROJECTIONS = ("actions", "pca")
-
-
-def _plots():
-    from fconcepts import plots
-
-    return plots
 
 
 def coarse_level(h: Hierarchy, max_concepts: int = MAX_CONCEPTS) -> int:
@@ -188,7 +182,6 @@ def plot_concept_map(h: Hierarchy, Q: np.ndarray, ax=None, level: int | None = N
     fine_centres : bool
         Mark the level-1 centres too.
     """
-    plots = _plots()
     rows, q = functional_points(h, Q)
     proj = Projection(q, projection, action_names)
     coarse = _Coarse(h, level, max_concepts)
@@ -242,7 +235,6 @@ def plot_representatives(h: Hierarchy, ax=None, level: int | None = None,
     action_names : sequence of str, optional
         The actions' names (default ``a0, a1, ...``).
     """
-    plots = _plots()
     coarse = _Coarse(h, level, max_concepts)
     cq = np.array([c.center_q for c in coarse.concepts])
     m = cq.shape[1]
@@ -272,7 +264,6 @@ def concept_map_figure(h: Hierarchy, Q: np.ndarray, action_names: Sequence[str] 
                        title: str = ""):
     """``functional_points``: :func:`plot_concept_map` beside :func:`plot_representatives`,
     double column, with a caption saying what is drawn."""
-    plots = _plots()
     where = ("at the sum of the action corners weighted by its values" if projection ==
              "actions" else "on their first two principal components")
     with plots.style():
@@ -298,7 +289,6 @@ def concept_levels_figure(h: Hierarchy, Q: np.ndarray, levels: Sequence[int] | N
     level) in the projection of the points, each centre's area its number of states and its
     colour its coarse concept's, so that one sees which fine concepts merge into which coarse
     one; the points themselves in pale grey."""
-    plots = _plots()
     rows, q = functional_points(h, Q)
     proj = Projection(q, projection, action_names)
     coarse = _Coarse(h, None, max_concepts)
@@ -337,7 +327,6 @@ def plot_sphere(h: Hierarchy, Q: np.ndarray, ax=None, max_concepts: int = MAX_CO
     """The functional points of a 3-action agent on the unit sphere (paper Fig. 4), coloured
     by their coarse concept, its centres as stars. ``ax``: a 3-d axes (default: a new
     single-column figure)."""
-    plots = _plots()
     rows, q = functional_points(h, Q)
     require(q.shape[1] == 3, f"the sphere needs three actions, got {q.shape[1]}")
     coarse = _Coarse(h, None, max_concepts)

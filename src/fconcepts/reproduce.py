@@ -39,7 +39,6 @@ from fconcepts.experiments import (
     train_source,
 )
 from fconcepts.io import atomic_savez, atomic_write_json, atomic_write_text
-from fconcepts.metrics import mean_band
 from fconcepts.runner import Executor, RunStore, stale_message
 
 log = logging.getLogger(__name__)
@@ -66,6 +65,7 @@ class CaseResult:
     folder: Path
     seconds: float
     optimal: np.ndarray | None = None  # (world states, actions), for measurement only
+    success_rule: str = ""  # what the world counts as success (FiniteWorld.success_rule)
 
 
 def _holds_results(folder: Path) -> bool:
@@ -190,7 +190,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
                                                  "versions": versions(),
                                                  "provenance": record}))}
     atomic_savez(folder / "source.npz", {"Q": source.Q, "U": source.U, "C": source.C,
-                                         "returns": source.returns, **stamp})
+                                         "returns": source.returns,
+                                         "steps": np.array(source.steps, np.int64), **stamp})
     save_hierarchy(source.hierarchy, folder / "hierarchy.json",
                    metadata={"case": cfg.spec.name, "protocol": cfg.to_dict(),
                              "provenance": record})
@@ -211,7 +212,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
                  {**{f"{c}_{f}": data[c][f] for c in cfg.conditions for f in RUN_FIELDS},
                   **stamp})
     write_curves(folder / "curves.csv", data)
-    result = CaseResult(cfg, source, data, folder, time.perf_counter() - t0, optimal)
+    result = CaseResult(cfg, source, data, folder, time.perf_counter() - t0, optimal,
+                        world.success_rule)
     from fconcepts.report import write_report
 
     write_report(result, world, perceptions, figures=figures)
@@ -220,6 +222,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
 
 def write_curves(path: Path, data: dict[str, dict[str, np.ndarray]]) -> None:
     """``curves.csv``: episode, then per condition the run-mean return and its 95 % band."""
+    from fconcepts.metrics import mean_band
+
     cols, header = [], ["episode"]
     for c, d in data.items():
         mean, lo, hi = mean_band(d["returns"])
