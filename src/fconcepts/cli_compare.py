@@ -2,7 +2,9 @@
 
 Same flags as ``reproduce``; by default every condition the runner knows, into
 ``results/compare/<case>/``: the reproduction's outputs plus ``metrics.csv``, ``compare.md``
-and ``curves_all.png``. Interrupted runs resume like ``reproduce``'s.
+and the ``curves_all*`` figures; with ``--sources K``, into ``<case>-K-sources/``: one such
+folder per source and the tables pooled over them. Interrupted runs resume like
+``reproduce``'s.
 """
 
 from __future__ import annotations

@@ -251,7 +251,8 @@ def level_table(result) -> list[str]:
 
 
 def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list[Metric]:
-    """Write ``metrics.csv``, ``compare.md`` (and ``curves_all.png``) for one case."""
+    """Write ``metrics.csv``, ``compare.md`` (and the ``curves_all*`` figures) for one case
+(or for the sources of :func:`pool`, pooled)."""
     folder = result.folder
     rows = case_metrics(result, n_resamples)
     atomic_write_text(folder / "metrics.csv", metrics_csv(rows))

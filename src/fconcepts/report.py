@@ -1,8 +1,9 @@
-"""``report.md`` and the figures of one case study: the paper's numbers beside ours, and the
-paper's claim checked with confidence intervals.
+"""``report.md`` of one case study (its figures: :mod:`fconcepts.figures`): the paper's numbers
+beside ours, flagged where our world differs from the paper's, and the paper's claim checked
+with paired intervals (:mod:`fconcepts.transfer_metrics`).
 
 What is case-specific (the paper's concept counts, points, figure and table, the map picture,
-whether the 3-D concept figures are drawn) comes from the case's record
+whether the concept figures are drawn) comes from the case's record
 (:func:`fconcepts.cases.get` of ``result.config.case``); a case without paper numbers or a
 picture gets "not reported" columns and no map figure.
 """
