@@ -173,6 +173,18 @@ def test_t_p_value_against_scipy():
     assert st.t_p_value(np.zeros(5)) == 1.0
 
 
+@settings(max_examples=200, deadline=None)
+@given(hs.lists(hs.floats(-3, 3), min_size=3, max_size=30), hs.floats(0.01, 2.0))
+def test_the_t_bound_and_the_noninferiority_p_value_agree(d, margin):
+    """The verdict cannot depend on which of the two is read: the bound lies above -margin
+    exactly when the one-sided p-value is below 0.05 (away from rounding at the edge)."""
+    d = np.array(d)
+    bound = st.t_lower_bound(d, 0.95)
+    p = st.t_p_value(d, null=-margin, side="greater")
+    if abs(bound + margin) > 1e-9 and not np.all(d == d[0]):
+        assert (bound > -margin) == (p < 0.05)
+
+
 def test_bootstrap_p_by_hand():
     # 3 of 9 replicates <= 0: below = 4/10, above = 7/10 -> p = 0.8
     assert st.bootstrap_p(np.array([-1, -2, 0, 1, 2, 3, 4, 5, 6.0])) == pytest.approx(0.8)

@@ -93,7 +93,9 @@ def test_noninferiority_against_the_margin():
     assert -MARGINS["final_performance"] < r.value < -0.5
     assert r.p_value == pytest.approx(stats.ttest_1samp(
         [-0.4, -0.6, -0.5, -0.5], -MARGINS["final_performance"], alternative="greater").pvalue)
-    assert "one-sided 95% lower bound" in r.ci_method and "margin -1" in r.ci_method
+    assert "one-sided 95% lower bound (paired t)" in r.ci_method and "margin -1" in r.ci_method
+    d = np.array([-0.4, -0.6, -0.5, -0.5])
+    assert r.value == pytest.approx(d.mean() - stats.t.ppf(0.95, 3) * d.std(ddof=1) / 2)
     worse = rows_of("toy", {"none": none, "cond": none - 3.0}, n_resamples=500)
     assert worse[("cond", "final_performance_noninferior")].value < -1.0
 

@@ -252,6 +252,18 @@ def t_p_value(d: np.ndarray, null: float = 0.0, side: str = "two-sided") -> floa
     return float(2.0 * special.stdtr(n - 1, -abs(t)))
 
 
+def t_lower_bound(d: np.ndarray, confidence: float = 0.95) -> float:
+    """The one-sided lower ``confidence`` bound of the mean of per-run differences ``d`` by
+    Student's t: ``mean - t_{confidence, n-1} sd / sqrt(n)`` (the mean itself when the
+    differences are all equal or there is one). It lies above ``-margin`` exactly when
+    :func:`t_p_value` ``(d, -margin, "greater")`` is below ``1 - confidence``."""
+    d = np.asarray(d, dtype=float)
+    if d.size < 2 or np.all(d == d[0]):
+        return float(d.mean())
+    se = d.std(ddof=1) / np.sqrt(d.size)
+    return float(d.mean() - special.stdtrit(d.size - 1, confidence) * se)
+
+
 def bootstrap_p(replicates: np.ndarray) -> float:
     """Two-sided bootstrap p-value of a difference being 0, from its resampled values
     (the share on the far side of 0, doubled; resamples where it is undefined left out)."""

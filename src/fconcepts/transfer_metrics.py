@@ -126,7 +126,8 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
         - ``final_performance``: mean return of the last 50 episodes (not an asymptote: the
           curves need not have converged), ``final_performance_diff`` its paired difference,
           ``final_performance_noninferior`` the one-sided lower bound of that difference
-          (p-value: one-sided paired t-test of H0 difference <= -margin, :data:`MARGINS`);
+          by the paired t (p-value: the one-sided paired t-test of H0 difference <= -margin,
+          :data:`MARGINS`; with ``groups``, the nested bootstrap's bound and test);
         - ``total_reward``: the mean summed return, ``total_reward_gain`` its paired
           difference, ``transfer_ratio`` (A - A_base) / A_base with A the area between the
           curve and the floor ``min`` of the baseline's run-mean curve;
@@ -313,17 +314,25 @@ class _Rows:
         return d
 
     def noninferior(self, metric: str, d: np.ndarray, margin: float) -> None:
+        """The one-sided lower bound of a paired difference and the test of H0: difference
+        <= -margin, made by one procedure so that they agree (bound above -margin exactly
+        when p < 1 - confidence): the paired t's, or with pooled sources the nested
+        bootstrap's (its percentile bound and the share of resamples at or below -margin)."""
         res = self.t.res
-        e = res.lower_bound(st.mean_of(d), NONINFERIORITY_CONFIDENCE)
-        if res.nested:  # the share of nested resamples at or below -margin
+        conf = NONINFERIORITY_CONFIDENCE
+        if res.nested:
             reps = res.replicates(st.mean_of(d))
+            bound = res.lower_bound(st.mean_of(d), conf).low
             p = (np.count_nonzero(reps <= -margin) + 1) / (reps.size + 1)
+            how = st.NESTED
         else:
+            bound = st.t_lower_bound(d, conf)
             p = st.t_p_value(d, null=-margin, side="greater")
-        self.t.rows.append(Metric(self.t.case, self.name, metric, e.low, None, None,
+            how = "paired t"
+        self.t.rows.append(Metric(self.t.case, self.name, metric, bound, None, None,
                                   None if self.is_base else p, None,
-                                  f"one-sided {NONINFERIORITY_CONFIDENCE:.0%} lower bound "
-                                  f"({e.method}), margin -{margin:g}"))
+                                  f"one-sided {conf:.0%} lower bound ({how}), "
+                                  f"margin -{margin:g}"))
 
     def km(self, metric: str, t: np.ndarray, ob: np.ndarray, tb: np.ndarray, obb: np.ndarray,
            censored: bool = True) -> None:
