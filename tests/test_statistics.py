@@ -186,9 +186,18 @@ def test_the_t_bound_and_the_noninferiority_p_value_agree(d, margin):
 
 
 def test_bootstrap_p_by_hand():
-    # 3 of 9 replicates <= 0: below = 4/10, above = 7/10 -> p = 0.8
-    assert st.bootstrap_p(np.array([-1, -2, 0, 1, 2, 3, 4, 5, 6.0])) == pytest.approx(0.8)
-    assert st.bootstrap_p(np.array([np.nan, 1.0, 2.0])) == pytest.approx(2 / 3)
+    # the z-test on the bootstrap's standard error: replicates of sd 1 around 2 -> 2 Phi(-2)
+    reps = np.array([1.0, 3.0, 1.0, 3.0])  # sd (ddof 1) = 2 / sqrt(3)
+    assert st.bootstrap_p(2.0, reps) == pytest.approx(2 * stats.norm.cdf(-2 / (2 / np.sqrt(3))))
+    # it resolves what the tail count cannot: no resample near 0, p far below 1 / n
+    far = np.random.default_rng(0).normal(10.0, 1.0, 1000)
+    assert st.bootstrap_p(10.0, far) < 1e-10
+    # infinite values (a time never reached): the tail count. 3 of 9 replicates <= 0:
+    # below = 4/10, above = 7/10 -> p = 0.8
+    inf_reps = np.array([-1, -2, 0, 1, 2, 3, 4, 5, np.inf])
+    assert st.bootstrap_p(np.inf, inf_reps) == pytest.approx(0.8)
+    assert st.bootstrap_p(1.0, np.array([np.nan, 1.0, np.inf])) == pytest.approx(2 / 3)
+    assert st.bootstrap_p(0.0, np.zeros(5)) == 1.0
 
 
 def test_format_p():

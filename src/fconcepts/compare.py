@@ -331,7 +331,9 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
         "has the transfer ratio and every difference's own row.",
         "- Tests: differences of per-run means use the paired t-test (run k of every "
         "condition shares its seed; per-run means over many episodes and hundreds of runs "
-        "are close to normal); times use a paired bootstrap test; p-values below 1e-10 are "
+        "are close to normal); times use the paired bootstrap z-test (the difference over its "
+        "bootstrap standard error; the resamples' tail count where a time is never reached, "
+        "whose resolution is 1 / resamples); p-values below 1e-10 are "
         "printed as \"< 1e-10\". The effect sizes are the differences themselves, in the "
         "case's return units, and the probability of improvement.", "",
         "## Advice quality per level (share optimal, advised steps)", "", *level_table(result),

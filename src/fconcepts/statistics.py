@@ -264,14 +264,27 @@ def t_lower_bound(d: np.ndarray, confidence: float = 0.95) -> float:
     return float(d.mean() - special.stdtrit(d.size - 1, confidence) * se)
 
 
-def bootstrap_p(replicates: np.ndarray) -> float:
-    """Two-sided bootstrap p-value of a difference being 0, from its resampled values
-    (the share on the far side of 0, doubled; resamples where it is undefined left out)."""
+def bootstrap_p(theta: float, replicates: np.ndarray) -> float:
+    """Two-sided bootstrap p-value of a difference being 0.
+
+    The z-test on the bootstrap standard error, ``2 Phi(-|theta| / sd(replicates))``, which
+    resolves p-values far below ``1 / n_resamples`` (the tail count of the resamples cannot:
+    with 1000 resamples it stops at 0.002, and Holm's correction over 20 conditions would
+    turn every clear difference into 0.04). Where that needs what the replicates cannot give
+    (theta or some replicates infinite: a time never reached; a zero spread), the tail count
+    instead: the share of resamples on the far side of 0, doubled. Resamples where the
+    difference is undefined (nan) are left out.
+    """
     r = np.asarray(replicates, dtype=float)
     r = r[~np.isnan(r)]
-    n = r.size
-    if n == 0:
+    if r.size == 0 or np.isnan(theta):
         return float("nan")
+    if np.isfinite(theta) and np.all(np.isfinite(r)):
+        sd = r.std(ddof=1) if r.size > 1 else 0.0
+        if sd > 0:
+            return float(2.0 * special.ndtr(-abs(theta) / sd))
+        return 1.0 if theta == 0 else 0.0
+    n = r.size
     below = (np.count_nonzero(r <= 0) + 1) / (n + 1)
     above = (np.count_nonzero(r >= 0) + 1) / (n + 1)
     return float(min(1.0, 2 * min(below, above)))

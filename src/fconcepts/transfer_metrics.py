@@ -148,7 +148,8 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
 
         Intervals are 95 % (BCa where defined, else percentile, said in ``ci_method``;
         nested percentile with ``groups``); p-values are paired t-tests for differences of
-        per-run means and paired bootstrap tests for times, with Holm's correction over the
+        per-run means and paired bootstrap z-tests for times
+        (:func:`fconcepts.statistics.bootstrap_p`), with Holm's correction over the
         conditions (``p_holm``).
     """
     shapes = {np.shape(x) for x in returns.values()}
@@ -206,7 +207,9 @@ def transfer_metrics(case: str, returns: dict[str, np.ndarray],
             x_ = level_name(lev)
             with np.errstate(invalid="ignore"):  # both never reach it: undefined, left out
                 gap = reps[name][:, li] - reps[baseline][:, li]
-            t.row(f"time_to_{x_}", times[name][li], st.bootstrap_p(gap))
+            with np.errstate(invalid="ignore"):
+                g0 = times[name][li].value - times[baseline][li].value
+            t.row(f"time_to_{x_}", times[name][li], st.bootstrap_p(g0, gap))
             tr, ob = st.first_reach(x, targets[li], SMOOTHING)
             tb, obb = st.first_reach(base, targets[li], SMOOTHING)
             t.km(f"time_to_{x_}_runs", tr, ob, tb, obb)
@@ -309,7 +312,8 @@ class _Rows:
         are not independent of each other)."""
         d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
         res = self.t.res
-        p = st.bootstrap_p(res.replicates(st.mean_of(d))) if res.nested else st.t_p_value(d)
+        p = st.bootstrap_p(float(d.mean()), res.replicates(st.mean_of(d))) if res.nested \
+            else st.t_p_value(d)
         self.row(metric, res.estimate(st.mean_of(d)), p)
         return d
 
@@ -351,5 +355,5 @@ class _Rows:
                                       None, None, None, "count of runs that never reach it"))
         with np.errstate(invalid="ignore"):  # inf - inf: undefined (nan), left out
             gap, g0 = r_mine - r_base, value - v_base
-        p = None if self.is_base else st.bootstrap_p(gap)
+        p = None if self.is_base else st.bootstrap_p(g0, gap)
         self.row(f"{metric}_diff", res.percentile(g0, gap), p)
