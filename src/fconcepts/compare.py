@@ -193,6 +193,20 @@ def metric_table(rows: list[Metric], conditions: list[str],
     return lines
 
 
+def noninferiority_table_note() -> str:
+    return ("A condition is non-inferior when the test of H0: difference <= -margin rejects "
+            f"at {1 - NONINFERIORITY_CONFIDENCE:.0%} after Holm's correction over the "
+            "table's conditions (p shown: Holm's); the one-sided "
+            f"{NONINFERIORITY_CONFIDENCE:.0%} lower bound of the paired difference is shown "
+            "per comparison (above -margin exactly when the uncorrected p is below "
+            f"{1 - NONINFERIORITY_CONFIDENCE:.2f}).")
+
+
+def noninferior(r: Metric) -> bool:
+    """The verdict of a ``*_noninferior`` row: Holm's p below the test's level."""
+    return r.p_holm is not None and r.p_holm < 1 - NONINFERIORITY_CONFIDENCE
+
+
 def noninferiority_table(rows: list[Metric], conditions: list[str]) -> list[str]:
     """Markdown: per condition and margin, the one-sided bound and the verdict."""
     by = {(r.condition, r.metric): r for r in rows}
@@ -210,7 +224,7 @@ def noninferiority_table(rows: list[Metric], conditions: list[str]) -> list[str]
             if r is None or not r.measured:
                 cells.append("-" if r is None else NOT_MEASURED)
                 continue
-            verdict = "**non-inferior**" if r.value > -MARGINS[m] else "not shown"
+            verdict = "**non-inferior**" if noninferior(r) else "not shown"
             cells.append(f"{fmt_value(r.value, m + '_diff')}: {verdict} "
                          f"(p {st.format_p(r.p_holm)})")
         lines.append(f"| `{c}` | " + " | ".join(cells) + " |")
@@ -295,10 +309,8 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
         *fallback_lines(rows), "",
         f"## Not worse than `none`? (non-inferiority, one-sided "
         f"{NONINFERIORITY_CONFIDENCE:.0%})", "",
-        "A condition is non-inferior when the one-sided lower bound of its paired difference "
-        "to `none` lies above minus the margin; the margins were fixed before any run "
-        f"({', '.join(f'{LABELS[m]} {v:g}' for m, v in MARGINS.items())}). The p-value "
-        "tests H0: difference <= -margin.", "",
+        noninferiority_table_note() + " The margins were fixed before any run ("
+        + ", ".join(f"{LABELS[m]} {v:g}" for m, v in MARGINS.items()) + ").", "",
         *noninferiority_table(rows, conditions), "",
         "## Times to x % of max", "",
         "Levels are `R0 + x (Rmax - R0)` of `none`'s run-mean curve (SPEC 8). *Curve*: the "

@@ -94,6 +94,7 @@ def _pm(r, digits: int = 2) -> str:
 def claim_section(result, by: dict) -> list[str]:
     """The paper's claim, checked: early reward up, episodes to each threshold down; and the
     target's own final performance not worse."""
+    from fconcepts.compare import noninferior
     from fconcepts.transfer_metrics import MARGINS
 
     d = result.data
@@ -114,8 +115,8 @@ def claim_section(result, by: dict) -> list[str]:
         f"in a share {poi.value:.3f} [{poi.ci_low:.3f}, {poi.ci_high:.3f}] of the runs.",
         f"- Final performance (mean return of the last {last.stop - last.start} episodes): "
         f"difference {_pm(late)}, p {st.format_p(late.p_value)}; one-sided 95 % lower bound "
-        f"{noninf.value:+.2f} against the margin -{margin:g}: "
-        + ("non-inferior." if noninf.value > -margin else "non-inferiority not shown."),
+        f"{noninf.value:+.2f} against the margin -{margin:g} (p {st.format_p(noninf.p_holm)}, "
+        "Holm): " + ("non-inferior." if noninferior(noninf) else "non-inferiority not shown."),
         "- Episodes to reach each level (per run, Kaplan-Meier medians, transfer against "
         "none): " + "; ".join(per_level) + ".",
         "",
