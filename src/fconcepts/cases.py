@@ -169,7 +169,8 @@ class Case:
     draw : Drawing, optional
         How the world (and the target's view) is drawn; None: no picture.
     concept_figures : bool
-        Whether the report draws the 3-D functional-point figures (three actions only).
+        Whether the report draws the concept figures (any number of actions; the 3-D sphere
+        of the paper's Fig. 4 too for three).
     env_id : str, optional
         Its Gymnasium id (``fconcepts/Taxi-v0``), if it is registered as an env
         (:func:`register_envs`).

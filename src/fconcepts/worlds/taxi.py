@@ -295,6 +295,7 @@ def _case():
         text=lambda state=None, **_: taxi_text(state),
         draw=Drawing(world=_draw_world, view=_draw_view,
                      default_state=lambda **_: default_state(), height=5.4),
+        concept_figures=True,
         env_id="fconcepts/Taxi-v0",
         env_entry_point="fconcepts.worlds.taxi:TaxiEnv",
     )
