@@ -142,17 +142,22 @@ def gridworld_world(grid: GridMap | None = None, noise: float = 0.0,
     return world.with_goal(grid.goal_states(), GOAL_RULE)
 
 
-def target_view(grid: GridMap, s: int) -> np.ndarray:
-    """The target's 5x5 north-up view of world state ``s``.
+#: The target's sensors (case option ``sensor``): the paper's 5x5 view (no aliasing on the
+#: shipped maps), and a 3x3 view that aliases (issue 14: how the identification degrades).
+TARGET_SENSORS = {"5x5": VIEW_RADIUS, "3x3": 1}
+
+
+def target_view(grid: GridMap, s: int, radius: int = VIEW_RADIUS) -> np.ndarray:
+    """The target's north-up view of world state ``s``, 5x5 by default (``radius`` 2).
 
     Returns
     -------
-    ndarray of shape (5, 5), int64
-        Entry ``[i, j]`` is 1 if the cell ``(y - 2 + i, x - 2 + j)`` is an obstacle or outside
-        the grid, else 0; the centre ``[2, 2]`` holds the heading (0 N, 1 E, 2 S, 3 W).
+    ndarray of shape (2 radius + 1, 2 radius + 1), int64
+        Entry ``[i, j]`` is 1 if the cell ``(y - radius + i, x - radius + j)`` is an obstacle
+        or outside the grid, else 0; the centre holds the heading (0 N, 1 E, 2 S, 3 W).
     """
     x, y, h = grid.decode(s)
-    k = VIEW_RADIUS
+    k = radius
     padded = np.pad(grid.obstacle, k, constant_values=True).astype(np.int64)
     view = padded[y:y + 2 * k + 1, x:x + 2 * k + 1].copy()
     view[k, k] = h
@@ -165,14 +170,18 @@ def source_perception(grid: GridMap) -> Perception:
     return Perception.from_readings(readings, name="source")
 
 
-def target_perception(grid: GridMap) -> Perception:
-    """The target agent's perception: its 5x5 view, see :func:`target_view` (paper 7.1)."""
-    readings = np.stack([target_view(grid, s) for s in range(grid.n_states)])
+def target_perception(grid: GridMap, sensor: str = "5x5") -> Perception:
+    """The target agent's perception: its view, see :func:`target_view`; ``sensor`` one of
+    :data:`TARGET_SENSORS` ("5x5": paper 7.1; "3x3": a smaller view, which aliases)."""
+    require(sensor in TARGET_SENSORS, f"unknown grid-world sensor {sensor!r}; choose one of "
+                                      f"{', '.join(TARGET_SENSORS)}")
+    r = TARGET_SENSORS[sensor]
+    readings = np.stack([target_view(grid, s, r) for s in range(grid.n_states)])
     return Perception.from_readings(readings, name="target")
 
 
 def gridworld_case(map_path: str | Path | None = None, noise: float = 0.0,
-                   rewards: GridRewards | str = "paper"
+                   rewards: GridRewards | str = "paper", sensor: str = "5x5"
                    ) -> tuple[FiniteWorld, dict[str, Perception]]:
     """The grid-world case study: the world and the source and target perceptions.
 
@@ -184,6 +193,8 @@ def gridworld_case(map_path: str | Path | None = None, noise: float = 0.0,
         Action noise, see :func:`gridworld_world`.
     rewards : GridRewards or "paper"
         The rewards, see :func:`gridworld_world`.
+    sensor : {"5x5", "3x3"}
+        The target's view (:data:`TARGET_SENSORS`); "3x3" aliases.
 
     Returns
     -------
@@ -193,7 +204,8 @@ def gridworld_case(map_path: str | Path | None = None, noise: float = 0.0,
     """
     grid = load_map(map_path)
     world = gridworld_world(grid, noise=noise, rewards=rewards)
-    return world, {"source": source_perception(grid), "target": target_perception(grid)}
+    return world, {"source": source_perception(grid),
+                   "target": target_perception(grid, sensor)}
 
 
 def gridworld_text(grid: GridMap, s: int | None = None) -> str:
@@ -253,7 +265,9 @@ def _case():
                                    kind="path"),
                  "noise": CaseOption("action noise in [0, 1)", kind="float"),
                  "rewards": CaseOption("reward preset ('paper'; from Python also a "
-                                       "GridRewards)")},
+                                       "GridRewards)"),
+                 "sensor": CaseOption("the target's view: '5x5' (paper 7.1) or '3x3' (it "
+                                      "aliases)", choices=tuple(TARGET_SENSORS))},
         thresholds=(0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
         source_episodes=5000,
         paper_concepts=(274, 219, 159, 88, 36, 16, 12, 5, 3, 1),

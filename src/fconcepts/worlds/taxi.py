@@ -166,6 +166,8 @@ def taxi_world(noise: float = 0.1, rewards: str = "paper") -> FiniteWorld:
         other actions chosen uniformly (SPEC 1); the paper's 0.1 by default.
     rewards : {"paper", "gymnasium"}
         The reward preset.
+    sensor : {"agent-centred", "paper"}
+        The target's sensor (:data:`TARGET_SENSORS`); "paper" aliases.
 
     Returns
     -------
@@ -209,13 +211,36 @@ def target_reading(s: int) -> np.ndarray:
     return np.concatenate([view, np.array(tail, dtype=np.int64)])
 
 
-def target_perception() -> Perception:
-    """The target agent's perception, see :func:`target_reading`."""
-    readings = np.stack([target_reading(s) for s in range(N_STATES)])
+def paper_reading(s: int) -> np.ndarray:
+    """The paper's literal taxi sensor ("an agent-centered 5x5 binary matrix") with the
+    passenger status only: no offsets to the passenger or the destination, so it aliases.
+
+    Returns
+    -------
+    ndarray of shape (30,), int64
+        ``[0:25]`` the 5x5 matrix of :func:`target_reading`, ``[25:29]`` whether moving south,
+        north, east, west is blocked (the taxi's obstacles are its walls, which a matrix of
+        cells cannot show), ``[29]`` 1 if the passenger rides.
+    """
+    return target_reading(s)[:30]
+
+
+#: The target's sensors (case option ``sensor``): the agent-centred sensor with the offsets
+#: (no aliasing; SPEC 8) and the paper's literal one, which aliases (issue 14).
+TARGET_SENSORS = {"agent-centred": target_reading, "paper": paper_reading}
+
+
+def target_perception(sensor: str = "agent-centred") -> Perception:
+    """The target agent's perception, see :func:`target_reading` (``sensor`` "paper":
+    :func:`paper_reading`, which aliases)."""
+    require(sensor in TARGET_SENSORS, f"unknown taxi sensor {sensor!r}; choose one of "
+                                      f"{', '.join(TARGET_SENSORS)}")
+    read = TARGET_SENSORS[sensor]
+    readings = np.stack([read(s) for s in range(N_STATES)])
     return Perception.from_readings(readings, name="target")
 
 
-def taxi_case(noise: float = 0.1, rewards: str = "paper"
+def taxi_case(noise: float = 0.1, rewards: str = "paper", sensor: str = "agent-centred"
               ) -> tuple[FiniteWorld, dict[str, Perception]]:
     """The taxi case study: the world and the source and target perceptions.
 
@@ -225,6 +250,8 @@ def taxi_case(noise: float = 0.1, rewards: str = "paper"
         Action noise, see :func:`taxi_world`.
     rewards : {"paper", "gymnasium"}
         The reward preset.
+    sensor : {"agent-centred", "paper"}
+        The target's sensor (:data:`TARGET_SENSORS`); "paper" aliases.
 
     Returns
     -------
@@ -233,7 +260,7 @@ def taxi_case(noise: float = 0.1, rewards: str = "paper"
         ``{"source": ..., "target": ...}``.
     """
     world = taxi_world(noise=noise, rewards=rewards)
-    return world, {"source": source_perception(), "target": target_perception()}
+    return world, {"source": source_perception(), "target": target_perception(sensor)}
 
 
 def taxi_text(s: int | None = None) -> str:
@@ -284,7 +311,11 @@ def _case():
         title="the taxi",
         build=taxi_case,
         options={"noise": CaseOption("action noise in [0, 1)", kind="float"),
-                 "rewards": CaseOption("reward preset", choices=REWARD_PRESETS)},
+                 "rewards": CaseOption("reward preset", choices=REWARD_PRESETS),
+                 "sensor": CaseOption("the target's sensor: 'agent-centred' (with the offsets "
+                                      "to the passenger and the destination) or 'paper' (the "
+                                      "5x5 matrix and the passenger status only: it aliases)",
+                                      choices=tuple(TARGET_SENSORS))},
         thresholds=(0.02, 0.03, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.7, 0.8,
                     0.9),
         source_episodes=20000,
