@@ -159,7 +159,7 @@ def test_compare_end_to_end(tmp_path, capsys):
     assert len(success) == len(CONDITIONS) and all(0.0 <= v <= 1.0 for v in success)
     quality = {r["condition"] for r in rows if r["metric"] == "advice_quality"}
     assert quality == {"hierarchy", "flat", "shuffled", "oracle-query", "oracle-state",
-                       "oracle-state-short",
+                       "oracle-state-short", "mapping-free",
                        *(c.name for c in IDENTIFICATION)}
     for r in rows:
         if r["ci_low"] and "time" not in r["metric"]:  # BCa and percentile intervals of means
@@ -211,3 +211,22 @@ def test_condition_parameters_reach_their_conditions(grid, tmp_path):
     saved = json.loads((tmp_path / "gridworld" / "config.json").read_text())["protocol"]
     assert saved["condition_params"]["short_advice"] == 3
     assert saved["condition_params"]["localisation_c0"] == 10.0
+
+
+def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
+    """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
+    report says what it stands for and on what it was chosen (SPEC 10)."""
+    import numpy as np
+
+    from fconcepts.conditions import MAPPING_FREE
+
+    assert CONDITIONS["mapping-free"].setup is CONDITIONS[MAPPING_FREE].setup
+    out = tmp_path / "alias"
+    assert main(["compare", "gridworld", "--runs", "2", "--episodes", "8", "--source-episodes",
+                 "300", "--no-figures", "--resamples", "50", "--conditions",
+                 f"none,{MAPPING_FREE},mapping-free", "--out", str(out)]) == 0
+    with np.load(out / "gridworld" / "results.npz") as z:
+        for f in ("returns", "advised", "greedy_return"):
+            np.testing.assert_array_equal(z[f"mapping-free_{f}"], z[f"{MAPPING_FREE}_{f}"])
+    md = (out / "gridworld" / "compare.md").read_text()
+    assert f"`mapping-free` = `{MAPPING_FREE}`: chosen on development root seed 0" in md

@@ -438,12 +438,24 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
     *IDENTIFICATION,
 )}
 
+#: The project's best mapping-free condition, of which ``mapping-free`` is an alias (issue
+#: 14): the mapping-free condition with the highest mean, over the two case studies, of its
+#: jumpstart's ratio to ``oracle-state``'s, on development seed 0 (``fconcepts compare all
+#: --runs 500``: localisation 0.954 and 0.226, localisation-explore 0.954 and 0.207, ...;
+#: docs/identification.md). Identification round 3 chooses again by its own rule.
+MAPPING_FREE = "localisation"
+CONDITIONS["mapping-free"] = Condition(
+    "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
+    "(chosen on development seed 0, docs/identification.md)", False,
+    CONDITIONS[MAPPING_FREE].setup)
+
 #: The condition parameters chosen by looking at results, the conditions that use them and
 #: the seeds they were chosen on (SPEC 10; docs/identification.md). The reports print them.
 CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
     "localisation_c0": (
         tuple(c for c in CONDITIONS if c.startswith("localisation")) + ("posterior-sampling",
-                                                                        "model-matching"),
+                                                                        "model-matching",
+                                                                        "mapping-free"),
         "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
     "short_advice": (("localisation-short", "oracle-state-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),

@@ -18,7 +18,7 @@ import numpy as np
 from fconcepts import cases, seeding
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
-from fconcepts.conditions import CHOSEN, CONDITIONS, CaseContext, ConditionParams
+from fconcepts.conditions import CHOSEN, CONDITIONS, MAPPING_FREE, CaseContext, ConditionParams
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds
@@ -204,6 +204,10 @@ class ProtocolConfig:
             if used:
                 out.append(f"`{param}` = {getattr(self.condition_params, param)!r} "
                            f"(used by {', '.join(used)}): chosen on {how}")
+        if "mapping-free" in self.conditions:
+            out.append(f"`mapping-free` = `{MAPPING_FREE}`: chosen on development root seed 0 "
+                       "(500 runs of both cases) as the mapping-free condition with the highest "
+                       "mean ratio of its jumpstart to oracle-state's")
         return out
 
     @property
