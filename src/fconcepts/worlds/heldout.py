@@ -1,0 +1,472 @@
+"""Held-out worlds: Gymnasium's CliffWalking-v1 and FrozenLake-v1 (8x8) as user cases.
+
+These two case studies are **held out** (issue 14, goal 3): no parameter, threshold, option or
+method of the project is ever chosen by looking at their transfer results. They are therefore
+*not* built-in cases (not in :data:`fconcepts.cases.BUILTIN`, not run by ``fconcepts
+reproduce all``); they are named as user cases, through ``module:name``::
+
+    fconcepts compare fconcepts.worlds.heldout:cliffwalking --option sensor=range
+    fconcepts worlds show fconcepts.worlds.heldout:frozenlake --state 9
+
+Worlds
+------
+Gymnasium's tables exactly (Gymnasium 1.4.0), through
+:meth:`FiniteWorld.from_gymnasium <fconcepts.worlds.base.FiniteWorld.from_gymnasium>`: every
+outcome ``(probability, next state, reward, terminated)`` of ``env.unwrapped.P`` and the
+env's start distribution, with the bridge's default success rule (a terminal transition with
+the table's largest terminal reward).
+
+``cliffwalking``
+    ``gym.make("CliffWalking-v1")`` (not slippery, Gymnasium's default): a 4 x 12 grid, state
+    ``s = 12 * row + col``, actions 0 up, 1 right, 2 down, 3 left; start (3, 0) (state 36),
+    goal (3, 11) (state 47). Every step pays -1; stepping into the cliff (row 3, columns 1 to
+    10) pays -100 and puts the agent back at the start, without ending the episode; entering
+    the goal ends it. Success: the goal reached (its one ending). 37 decision states.
+``frozenlake``
+    ``gym.make("FrozenLake-v1", map_name="8x8")`` (slippery, Gymnasium's default: the chosen
+    direction or either perpendicular one, 1/3 each): state ``s = 8 * row + col``, actions
+    0 left, 1 down, 2 right, 3 up; start (0, 0), goal (7, 7), ten holes. The goal pays 1 and
+    ends the episode; a hole ends it with 0; everything else pays 0. Success: the goal
+    reached, not a hole (terminal rewards 0 and 1: the largest is the goal's). 53 decision
+    states (every frozen cell).
+
+Gymnasium's time limits (``TimeLimit`` wrappers: FrozenLake-v1 100 steps) are no part of
+``P``; the learner's step cap (SPEC 2, 1000 steps) applies as in every case.
+
+Perceptions
+-----------
+``source`` reads the Gymnasium state index ``s`` itself. ``target`` is one of two sensors of
+our making, chosen by the case option ``sensor``. Both read a cell code per grid cell:
+0 free (CliffWalking's free cells and its start, FrozenLake's ``F`` and ``S``), 1 danger
+(CliffWalking's cliff, FrozenLake's holes ``H``), 2 outside the grid, 3 the goal.
+
+``sensor="local"`` (default), 11 integers (:func:`local_readings`)
+    entries 0-8: the 3 x 3 north-up view centred on the agent, row-major (entry ``3 i + j``
+    is the cell ``(row - 1 + i, col - 1 + j)``; entry 4 the agent's own cell); entries 9, 10:
+    ``(goal_row - row, goal_col - col)``, the offset to the goal. The view alone aliases
+    (CliffWalking: 37 decision states, 12 ids, 28 states share 3 ids; FrozenLake: 53 decision
+    states, 37 ids, 23 states share 7 ids: open ice looks alike), so the goal offset is added,
+    which tells every cell apart.
+``sensor="range"``, 8 integers (:func:`range_readings`)
+    a range finder in the four compass directions north, east, south, west (in that order,
+    whatever the world's action order): per direction the number of free cells the agent
+    could cross before the ray meets a non-free cell, and the code of that cell (1 danger,
+    2 outside, 3 goal). CliffWalking: the cliff below a cell of row 2 reads (0, 1) south. No
+    aliasing on the decision states without anything added (the north and west distances fix
+    a CliffWalking cell; on the lake the holes break the rays so that every frozen cell reads
+    differently); over all states, CliffWalking's cliff cells of columns 2 to 9 read alike
+    (8 states, one id): no agent is ever in them (the cliff's transition goes to the start).
+
+Neither target sensor aliases on the decision states (tested). Since the protocol numbers the
+target's ids by a seeded permutation and every result is invariant under it (SPEC 1), two
+sensors without aliasing are the same to every method: they give the same runs bit for bit
+(the command-line test checks it). The option shows that invariance on a world never tuned
+for; a sensor that aliases (issue 14, goal 4) is another matter.
+
+Learning parameters: one rule, not tuned per world
+--------------------------------------------------
+No constant is chosen by looking at any transfer condition's result; each comes from this one
+rule (docs/worlds.md, "Held-out worlds"), applied by the functions below, whose outputs are
+the records' numbers (a test checks it):
+
+- **gamma** (:func:`rule_gamma`): the first of :data:`GAMMAS` (0.9, 0.95, 0.99, and
+  0.999 = 1 - 1 / max_steps, the horizon of the step cap) under which the greedy policy of
+  ``Q*`` (value iteration at that gamma) succeeds, from the start distribution and within
+  the step cap, with a probability within :data:`TOLERANCE` (0.01) of the largest any
+  policy reaches (:func:`success_probability`, :func:`best_success_probability`, both
+  exact); the last if none does. CliffWalking: 0.9 (1.0 against 1.0).
+  FrozenLake: 0.999 (1.000 against 1.000; 0.9 and 0.95 give 0.749, 0.99 gives 0.894: a
+  smaller discount makes the optimal policy take the short way past the holes).
+- **temperatures** (:func:`rule_learner`): the paper's schedule ``tau_n = exp(-n) + 1``
+  unless :func:`fconcepts.cases.reward_scale_warning` warns for it at the chosen gamma (the
+  docs' prescription for a user case whose rewards we must keep); then the paper's schedule
+  times the largest factor that lifts the warning, ``k = max_s D(s) / NEAR_UNIFORM_SPREAD``
+  (``D(s)`` the spread of the optimal action values of decision state ``s``; ``k`` rounded
+  down to 3 significant digits): the lowest temperature becomes the largest spread, the least
+  change of the paper's learner the check asks for. CliffWalking: no warning, the paper's.
+  FrozenLake: warns (spread 0.333 against temperature 1), ``k = 0.333``. (Matching the
+  paper's grid world instead, 26.8 spreads to a temperature, gives ``k = 0.0124``, under which
+  the source's softmax explores too little to learn: its greedy success stays at 0.29-0.31
+  after 5,000-50,000 episodes against the optimal 1.0.)
+- **source episodes** (:func:`rule_source_episodes`): the first of :data:`SOURCE_EPISODES`
+  (5,000, 20,000, 50,000) under which the source's greedy success reaches the optimal
+  policy's within :data:`TOLERANCE` on the source's own check (``experiments.train_source``,
+  development seed 0), the largest if none does. CliffWalking: 5,000 (1.000 against 1.000).
+  FrozenLake: none does, 50,000 (0.158, 0.982, 0.947 after 5,000, 20,000, 50,000 against
+  1.000): with the paper's constant alpha 0.1 the slippery lake's values stay noisy.
+- **thresholds**: the paper's grid-world list (:data:`fconcepts.worlds.gridworld.CASE`).
+- alpha, K, U0, the step cap: the paper's (SPEC 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import gymnasium as gym
+import numpy as np
+
+from fconcepts.cases import Case, CaseOption
+from fconcepts.errors import require
+from fconcepts.learning import LearnerConfig
+from fconcepts.perception import Perception, decision_states
+from fconcepts.worlds.base import FiniteWorld
+from fconcepts.worlds.gridworld import CASE as _GRIDWORLD
+
+__all__ = [
+    "CLIFF_MAP", "CODES", "COMPASS", "DANGER", "FREE", "GAMMAS", "GOAL", "OUTSIDE", "SENSORS",
+    "SOURCE_EPISODES", "TOLERANCE", "RuleOutcome", "best_success_probability", "cell_codes",
+    "cliffwalking", "cliffwalking_case", "frozen_map", "frozenlake", "frozenlake_case",
+    "greedy_policy", "local_readings", "range_readings", "rule_gamma", "rule_learner",
+    "rule_source_episodes", "success_probability",
+]
+
+#: CliffWalking-v1's 4 x 12 layout, north at the top: ``S`` start, ``C`` cliff, ``G`` goal
+#: (Gymnasium draws it from ``_cliff``; the tests check this copy against its ``P``).
+CLIFF_MAP = ("............",
+             "............",
+             "............",
+             "SCCCCCCCCCCG")
+#: FrozenLake-v1's map (Gymnasium's ``MAPS["8x8"]``).
+FROZEN_MAP_NAME = "8x8"
+#: Cell codes of the target sensors: free, danger (cliff, hole), outside the grid, the goal.
+FREE, DANGER, OUTSIDE, GOAL = 0, 1, 2, 3
+CODES = {".": FREE, "S": FREE, "F": FREE, "C": DANGER, "H": DANGER, "G": GOAL}
+#: The target sensors (the case option ``sensor``).
+SENSORS = ("local", "range")
+#: North, east, south, west as (drow, dcol): the range finder's directions, in its order.
+COMPASS = ((-1, 0), (0, 1), (1, 0), (0, -1))
+
+#: The rule's discounts, tried in order (SPEC 2's 0.9 first).
+GAMMAS = (0.9, 0.95, 0.99, 0.999)
+#: The rule's source episodes, tried in order.
+SOURCE_EPISODES = (5_000, 20_000, 50_000)
+#: How close to the best success probability the rule asks (gamma; the source's check).
+TOLERANCE = 0.01
+
+
+# -- sensors ----------------------------------------------------------------------------------
+
+def cell_codes(layout: tuple[str, ...] | list[str]) -> np.ndarray:
+    """The cell code (:data:`CODES`) of every cell of a layout, shape (rows, cols)."""
+    return np.array([[CODES[ch] for ch in row] for row in layout], dtype=np.int64)
+
+
+def local_readings(codes: np.ndarray) -> np.ndarray:
+    """The ``local`` sensor of every cell, row-major (world state ``s = cols * row + col``).
+
+    Parameters
+    ----------
+    codes : ndarray of shape (rows, cols)
+        The cell codes (:func:`cell_codes`), exactly one goal.
+
+    Returns
+    -------
+    ndarray of shape (rows * cols, 11), int64
+        Entries 0-8 the 3 x 3 north-up view of cell codes centred on the agent (row-major,
+        outside the grid :data:`OUTSIDE`), entries 9, 10 ``(goal_row - row, goal_col - col)``.
+    """
+    n_rows, n_cols = codes.shape
+    padded = np.pad(codes, 1, constant_values=OUTSIDE)
+    (goal_row,), (goal_col,) = np.nonzero(codes == GOAL)
+    row, col = np.divmod(np.arange(n_rows * n_cols), n_cols)
+    view = np.stack([padded[row + i, col + j] for i in range(3) for j in range(3)], axis=1)
+    return np.column_stack([view, goal_row - row, goal_col - col]).astype(np.int64)
+
+
+def range_readings(codes: np.ndarray) -> np.ndarray:
+    """The ``range`` sensor of every cell, row-major (world state ``s = cols * row + col``).
+
+    Parameters
+    ----------
+    codes : ndarray of shape (rows, cols)
+        The cell codes (:func:`cell_codes`).
+
+    Returns
+    -------
+    ndarray of shape (rows * cols, 8), int64
+        Per direction north, east, south, west: the number of free cells from the agent's
+        neighbour on before the first non-free cell, and that cell's code (:data:`DANGER`,
+        :data:`OUTSIDE` past the border, or :data:`GOAL`).
+    """
+    n_rows, n_cols = codes.shape
+    out = np.zeros((n_rows * n_cols, 2 * len(COMPASS)), dtype=np.int64)
+    for s in range(n_rows * n_cols):
+        row, col = divmod(s, n_cols)
+        for d, (dr, dc) in enumerate(COMPASS):
+            r, c, free = row + dr, col + dc, 0
+            while 0 <= r < n_rows and 0 <= c < n_cols and codes[r, c] == FREE:
+                r, c, free = r + dr, c + dc, free + 1
+            inside = 0 <= r < n_rows and 0 <= c < n_cols
+            out[s, 2 * d:2 * d + 2] = free, codes[r, c] if inside else OUTSIDE
+    return out
+
+
+def _perceptions(codes: np.ndarray, sensor: str) -> dict[str, Perception]:
+    """The source (the Gymnasium state index) and the chosen target sensor."""
+    n = codes.size
+    source = Perception.from_readings(np.arange(n, dtype=np.int64)[:, None], name="source")
+    readings = local_readings(codes) if sensor == "local" else range_readings(codes)
+    return {"source": source, "target": Perception.from_readings(readings, name="target")}
+
+
+# -- the two worlds ---------------------------------------------------------------------------
+
+def cliffwalking_case(sensor: str = "local") -> tuple[FiniteWorld, dict[str, Perception]]:
+    """Gymnasium's CliffWalking-v1 and its perceptions (the ``cliffwalking`` case's build).
+
+    Parameters
+    ----------
+    sensor : {"local", "range"}
+        The target's sensor (module docstring).
+
+    Returns
+    -------
+    world : FiniteWorld
+        ``FiniteWorld.from_gymnasium(gym.make("CliffWalking-v1"))``, named ``cliffwalking``.
+    perceptions : dict of str to Perception
+        ``{"source": ..., "target": ...}``.
+    """
+    _check_sensor(sensor)
+    world = FiniteWorld.from_gymnasium(gym.make("CliffWalking-v1"), name="cliffwalking")
+    return world, _perceptions(cell_codes(CLIFF_MAP), sensor)
+
+
+@cache
+def frozen_map() -> tuple[str, ...]:
+    """FrozenLake-v1's 8 x 8 lake as Gymnasium holds it (``env.unwrapped.desc``)."""
+    env = gym.make("FrozenLake-v1", map_name=FROZEN_MAP_NAME)
+    return tuple("".join(row) for row in env.unwrapped.desc.astype(str))
+
+
+def frozenlake_case(sensor: str = "local") -> tuple[FiniteWorld, dict[str, Perception]]:
+    """Gymnasium's FrozenLake-v1 (8x8, slippery) and its perceptions (the ``frozenlake``
+    case's build).
+
+    Parameters
+    ----------
+    sensor : {"local", "range"}
+        The target's sensor (module docstring).
+
+    Returns
+    -------
+    world : FiniteWorld
+        ``FiniteWorld.from_gymnasium(gym.make("FrozenLake-v1", map_name="8x8"))``, named
+        ``frozenlake[8x8]``.
+    perceptions : dict of str to Perception
+        ``{"source": ..., "target": ...}``.
+    """
+    _check_sensor(sensor)
+    env = gym.make("FrozenLake-v1", map_name=FROZEN_MAP_NAME)
+    world = FiniteWorld.from_gymnasium(env, name=f"frozenlake[{FROZEN_MAP_NAME}]")
+    return world, _perceptions(cell_codes(frozen_map()), sensor)
+
+
+def _check_sensor(sensor: str) -> None:
+    require(sensor in SENSORS, f"sensor must be one of {', '.join(SENSORS)}, got {sensor!r}")
+
+
+def _text(layout: tuple[str, ...], state: int | None) -> str:
+    """The layout, north at the top, the agent as ``@``, and a line naming its cell."""
+    rows = [list(r) for r in layout]
+    if state is None:
+        return "\n".join("".join(r) for r in rows)
+    r, c = divmod(int(state), len(rows[0]))
+    rows[r][c] = "@"
+    return "\n".join(["".join(r) for r in rows] + [f"state {int(state)} = (row {r}, col {c})"])
+
+
+def _cliff_text(state: int | None = None, **_) -> str:
+    """The cliff as text: ``.`` free, ``S`` start, ``C`` cliff, ``G`` goal, ``@`` the agent."""
+    return _text(CLIFF_MAP, state)
+
+
+def _frozen_text(state: int | None = None, **_) -> str:
+    """The lake as text: Gymnasium's letters, ``@`` the agent."""
+    return _text(frozen_map(), state)
+
+
+# -- the rule for the learning parameters -----------------------------------------------------
+
+def _chosen_outcomes(world: FiniteWorld, policy: np.ndarray) -> np.ndarray:
+    """The outcome indices of each state's chosen action, and their state (two arrays)."""
+    m = world.n_actions
+    pairs = np.arange(world.n_states) * m + np.asarray(policy, dtype=np.int64)
+    lo, hi = world.offsets[pairs], world.offsets[pairs + 1]
+    idx = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi, strict=True)])
+    owner = np.repeat(np.arange(world.n_states), hi - lo)
+    return idx, owner
+
+
+def success_probability(world: FiniteWorld, policy: np.ndarray, max_steps: int = 1000) -> float:
+    """The exact probability that ``policy`` succeeds (the world's predicate) within
+    ``max_steps`` steps from the start distribution.
+
+    Parameters
+    ----------
+    world : FiniteWorld
+        The world.
+    policy : ndarray of shape (S,), int
+        The action of every world state.
+    max_steps : int
+        The step cap (an episode cut there is no success).
+
+    Returns
+    -------
+    float
+        ``sum_s start[s] P(success | s)``, by ``max_steps`` backward steps.
+    """
+    idx, owner = _chosen_outcomes(world, policy)
+    prob, nxt = world.prob[idx], world.next_state[idx]
+    won = world.success_outcomes[idx].astype(np.float64)
+    goes_on = (~world.terminal[idx]).astype(np.float64)
+    p = np.zeros(world.n_states)
+    for _ in range(int(max_steps)):
+        p = np.bincount(owner, weights=prob * (won + goes_on * p[nxt]), minlength=world.n_states)
+    return float(world.start @ p)
+
+
+def best_success_probability(world: FiniteWorld, max_steps: int = 1000) -> float:
+    """The largest probability any policy has of succeeding within ``max_steps`` steps from
+    the start distribution (value iteration on the success probability itself, exact)."""
+    S, m = world.n_states, world.n_actions
+    seg = np.repeat(np.arange(S * m), np.diff(world.offsets))
+    won = world.success_outcomes.astype(np.float64)
+    goes_on = (~world.terminal).astype(np.float64)
+    v = np.zeros(S)
+    for _ in range(int(max_steps)):
+        q = np.bincount(seg, weights=world.prob * (won + goes_on * v[world.next_state]),
+                        minlength=S * m)
+        v = q.reshape(S, m).max(axis=1)
+    return float(world.start @ v)
+
+
+def greedy_policy(q: np.ndarray) -> np.ndarray:
+    """``argmax_a q[s, a]``, ties to the lowest action (as the greedy roll-outs break them)."""
+    return np.argmax(q, axis=1)
+
+
+def rule_gamma(world: FiniteWorld, max_steps: int = 1000) -> tuple[float, dict[float, float],
+                                                                   float]:
+    """The rule's discount: the first of :data:`GAMMAS` whose optimal greedy policy succeeds
+    within :data:`TOLERANCE` of the best success probability.
+
+    Returns
+    -------
+    gamma : float
+        The discount chosen (the last of :data:`GAMMAS` if none qualifies).
+    success : dict of float to float
+        The optimal greedy policy's success probability at each gamma tried.
+    best : float
+        The best success probability of any policy.
+    """
+    best = best_success_probability(world, max_steps)
+    success: dict[float, float] = {}
+    for gamma in GAMMAS:
+        success[gamma] = success_probability(world, greedy_policy(world.value_iteration(gamma)),
+                                             max_steps)
+        if success[gamma] >= best - TOLERANCE:
+            break
+    return gamma, success, best
+
+
+def rule_learner(world: FiniteWorld, max_steps: int = 1000) -> LearnerConfig:
+    """The rule's learner: the paper's, at :func:`rule_gamma`'s discount; when
+    :func:`fconcepts.cases.reward_scale_warning` warns for the paper's temperatures, they are
+    multiplied by ``k = max_s D(s) / NEAR_UNIFORM_SPREAD`` (rounded down to 3 significant
+    digits), the largest factor that lifts the warning."""
+    from fconcepts.reward_scale import NEAR_UNIFORM_SPREAD, reward_scale_warning
+
+    gamma = rule_gamma(world, max_steps)[0]
+    paper = LearnerConfig(gamma=gamma, max_steps=max_steps)
+    if reward_scale_warning(world, paper) is None:
+        return paper
+    q = world.value_iteration(gamma)[decision_states(world)]
+    k = _floor_3(float((q.max(axis=1) - q.min(axis=1)).max()) / NEAR_UNIFORM_SPREAD)
+    return LearnerConfig(gamma=gamma, tau_scale=k, tau_min=k, max_steps=max_steps)
+
+
+def _floor_3(x: float) -> float:
+    """``x > 0`` rounded down to 3 significant digits."""
+    digits = 2 - int(np.floor(np.log10(x)))
+    return round(float(np.floor(x * 10.0**digits)) / 10.0**digits, digits)
+
+
+@dataclass(frozen=True)
+class RuleOutcome:
+    """What :func:`rule_source_episodes` measured: per episodes tried, the source's greedy
+    success and the optimal policy's, on the source's own check."""
+
+    source_episodes: int
+    greedy: dict[int, float]
+    optimal: dict[int, float]
+
+
+def rule_source_episodes(case: str, options: dict | None = None, seed: int = 0) -> RuleOutcome:
+    """The rule's source episodes: the first of :data:`SOURCE_EPISODES` under which the
+    source's greedy success (``experiments.train_source``'s check, development root seed
+    ``seed``) reaches the optimal policy's within :data:`TOLERANCE` (the last if none does).
+
+    Parameters
+    ----------
+    case : str
+        The case, e.g. ``"fconcepts.worlds.heldout:frozenlake"`` (its learner and thresholds).
+    options : dict, optional
+        Its world options (the target's sensor changes nothing of the source).
+    seed : int
+        The protocol's root seed.
+    """
+    from fconcepts.experiments import ProtocolConfig, make_case, train_source
+
+    greedy: dict[int, float] = {}
+    optimal: dict[int, float] = {}
+    for episodes in SOURCE_EPISODES:
+        cfg = ProtocolConfig(case=case, seed=seed, source_episodes=episodes,
+                             options=dict(options or {}), conditions=("none",))
+        world, perceptions = make_case(cfg)
+        source = train_source(cfg, world, perceptions)
+        greedy[episodes] = source.greedy.success_rate
+        optimal[episodes] = source.optimal.success_rate
+        if greedy[episodes] >= optimal[episodes] - TOLERANCE:
+            break
+    return RuleOutcome(episodes, greedy, optimal)
+
+
+# -- the case records -------------------------------------------------------------------------
+
+_SENSOR_OPTION = CaseOption("the target's sensor: 'local' (3x3 view of cell codes and the "
+                            "offset to the goal) or 'range' (free cells and what ends the ray "
+                            "north, east, south, west)", choices=SENSORS)
+_HELD_OUT = "held out (issue 14): never used to choose anything; not a built-in case"
+
+cliffwalking = Case(
+    name="cliffwalking",
+    description="Gymnasium's CliffWalking-v1; target: local view + goal offset, or range "
+                "finder (" + _HELD_OUT + ")",
+    title="the cliff walk",
+    build=cliffwalking_case,
+    options={"sensor": _SENSOR_OPTION},
+    thresholds=_GRIDWORLD.thresholds,
+    source_episodes=5_000,
+    learner=LearnerConfig(gamma=0.9),  # rule_learner: the paper's, no reward-scale warning
+    action_names=("up", "right", "down", "left"),
+    text=_cliff_text,
+)
+"""CliffWalking-v1 as a held-out case: never used to choose anything (module docstring)."""
+
+frozenlake = Case(
+    name="frozenlake",
+    description="Gymnasium's FrozenLake-v1 8x8 (slippery); target: local view + goal offset, "
+                "or range finder (" + _HELD_OUT + ")",
+    title="the frozen lake (8x8)",
+    build=frozenlake_case,
+    options={"sensor": _SENSOR_OPTION},
+    thresholds=_GRIDWORLD.thresholds,
+    source_episodes=50_000,  # rule_source_episodes: none of 5,000 / 20,000 reaches it
+    # rule_learner: gamma 0.999; the paper's temperatures warn (the largest spread of optimal
+    # action values is 0.333 against the lowest temperature 1), so they are multiplied by 0.333
+    learner=LearnerConfig(gamma=0.999, tau_scale=0.333, tau_min=0.333),
+    action_names=("left", "down", "right", "up"),
+    text=_frozen_text,
+)
+"""FrozenLake-v1 (8x8) as a held-out case: never used to choose anything (module docstring)."""
