@@ -60,8 +60,9 @@ our making, chosen by the case option ``sensor``. Both read a cell code per grid
 Neither target sensor aliases on the decision states (tested). Since the protocol numbers the
 target's ids by a seeded permutation and every result is invariant under it (SPEC 1), two
 sensors without aliasing are the same to every method: they give the same runs bit for bit
-(the command-line test checks it). The option shows that invariance on a world never tuned
-for; a sensor that aliases (issue 14, goal 4) is another matter.
+(the command-line test checks it with ``none``, ``hierarchy`` and ``localisation``). The
+option shows that invariance on a world never tuned for; a sensor that aliases (issue 14,
+goal 4) is another matter.
 
 Learning parameters: one rule, not tuned per world
 --------------------------------------------------
@@ -86,8 +87,9 @@ the records' numbers (a test checks it):
   change of the paper's learner the check asks for. CliffWalking: no warning, the paper's.
   FrozenLake: warns (spread 0.333 against temperature 1), ``k = 0.333``. (Matching the
   paper's grid world instead, 26.8 spreads to a temperature, gives ``k = 0.0124``, under which
-  the source's softmax explores too little to learn: its greedy success stays at 0.29-0.31
-  after 5,000-50,000 episodes against the optimal 1.0.)
+  the source's softmax explores too little to learn: 3 of the 53 decision states are never
+  visited and its greedy success stays at 0.29-0.31 after 5,000-50,000 episodes against the
+  optimal 1.0.)
 - **source episodes** (:func:`rule_source_episodes`): the first of :data:`SOURCE_EPISODES`
   (5,000, 20,000, 50,000) under which the source's greedy success reaches the optimal
   policy's within :data:`TOLERANCE` on the source's own check (``experiments.train_source``,
