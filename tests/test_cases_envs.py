@@ -113,6 +113,6 @@ def test_builtin_envs_take_option_and_parameter_names(tmp_path):
         assert env.options["noise"] == 0.0  # the case's default
     with pytest.raises(InputError, match="option map given twice"):
         gridworld.GridWorldEnv(map_path=path, map=path)
-    assert taxi.TaxiEnv().options == {"noise": 0.1, "rewards": "paper"}
+    assert taxi.TaxiEnv().options == {"noise": 0.1, "rewards": "paper", "sensor": "agent-centred"}
     assert gym.make("fconcepts/Taxi-v0", noise=0.0).unwrapped.world.n_outcomes == 3000
     assert replace(cases.get("taxi"), name="taxi2").env_id == "fconcepts/Taxi-v0"

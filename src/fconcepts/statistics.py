@@ -242,11 +242,12 @@ def t_p_value(d: np.ndarray, null: float = 0.0, side: str = "two-sided") -> floa
     require(side in ("two-sided", "greater"), f"side must be two-sided or greater, got {side!r}")
     n = d.size
     gap = d.mean() - null if n else 0.0
-    if n < 2 or np.all(d == d[0]):
+    sd = d.std(ddof=1) if n >= 2 else 0.0
+    if n < 2 or np.all(d == d[0]) or sd == 0.0:  # (sd can round to 0 for unequal values)
         if gap == 0:
             return 1.0 if side == "two-sided" else 0.5
         return 0.0 if (side == "two-sided" or gap > 0) else 1.0
-    t = gap / (d.std(ddof=1) / np.sqrt(n))
+    t = gap / (sd / np.sqrt(n))
     if side == "greater":
         return float(special.stdtr(n - 1, -t))
     return float(2.0 * special.stdtr(n - 1, -abs(t)))
