@@ -15,6 +15,7 @@ from fconcepts._kernels.advice import (
     HANDOVER_EXPLORE,
     HANDOVER_SEED,
     LEVEL_FLAT,
+    PAD,
     QUERY_GIVEN,
     advice_row,
     advising_concept,
@@ -112,8 +113,11 @@ def test_advice_bundle_holds_the_hierarchy_and_the_schedule():
                        advise_visits=2).advice_bundle(world())
     assert b.H == 3 and b.top == 5 and b.tau == 0.25 and b.level_mode == LEVEL_FLAT
     assert b.advise_visits == 2 and b.fade is True and b.handover == HANDOVER_EXPLORE
-    np.testing.assert_array_equal(b.center_q_t, arr.center_q.T)
-    np.testing.assert_array_equal(b.center_w_t, np.full((2, 6), 1.0 / 1.5))
+    # transposed, with PAD columns after the last concept (read by the lookup, never compared)
+    assert b.center_q_t.shape == b.center_w_t.shape == (2, 6 + PAD)
+    np.testing.assert_array_equal(b.center_q_t[:, :6], arr.center_q.T)
+    np.testing.assert_array_equal(b.center_w_t[:, :6], np.full((2, 6), 1.0 / 1.5))
+    assert b.center_q_t.flags.c_contiguous and b.center_w_t.flags.c_contiguous
     np.testing.assert_array_equal(b.action_values, arr.action_values)
     np.testing.assert_array_equal(b.level_offsets, [0, 3, 5, 6])
     assert b.query_q.shape == (0, 2) and b.query_mode == 0

@@ -27,6 +27,7 @@ from fconcepts._kernels.advice import (
     HANDOVER_UNTRIED,
     LEVEL_FLAT,
     LEVEL_PAPER,
+    PAD,
     QUERY_GIVEN,
     QUERY_OWN,
 )
@@ -162,13 +163,21 @@ class TransferPolicy:
         center_w = 1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0)
         return kb.Advice(
             self.n_levels,
-            np.ascontiguousarray(np.asarray(a.center_q, dtype=np.float64).T),
-            np.ascontiguousarray(center_w.T),
+            _padded_t(np.asarray(a.center_q, dtype=np.float64), 0.0),
+            _padded_t(center_w, 1.0),
             np.ascontiguousarray(a.action_values, dtype=np.float64),
             np.ascontiguousarray(a.level_offsets, dtype=np.int64),
             int(a.top), float(self.tau or 0.0), _LEVEL_MODES[self.levels], mode, qq, qu,
             int(self.advise_visits or self.n_levels), bool(self.fade),
             HANDOVER_MODES[self.handover])
+
+
+def _padded_t(x: np.ndarray, fill: float) -> np.ndarray:
+    """``x`` (n_concepts, m) transposed, C-contiguous, with :data:`PAD` columns of ``fill``
+    after the last concept (read, never compared, by the lookup's vector loops)."""
+    out = np.full((x.shape[1], x.shape[0] + PAD), fill)
+    out[:, :x.shape[0]] = x.T
+    return out
 
 
 @dataclass(eq=False)

@@ -34,35 +34,137 @@ HANDOVER_EXPLORE = 2  # untried actions of s raised to the best tried value (opt
 HANDOVER_UNTRIED = 3  # untried actions of s set to their advised values
 
 
+# Advice.center_q_t / center_w_t carry this many columns after the last concept, so that the
+# lookup's vector loops may run over a level's concepts rounded up to a multiple of it
+PAD = 8
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _sum_one(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+    """``acc[j] (+)= t_i(j)`` for ``j < nn``: action ``i``'s term of eq. 15 for the concepts
+    from row ``lo`` (see :func:`nearest_concept`)."""
+    qa, wa = q_row[i], w_row[i]
+    ca, va = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
+    if first:
+        for j in range(nn):
+            d = (qa - ca[j]) * (wa * va[j])
+            acc[j] = d * d
+    else:
+        for j in range(nn):
+            d = (qa - ca[j]) * (wa * va[j])
+            acc[j] += d * d
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _sum_two(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+    """The terms of actions ``i, i + 1`` in one pass, added in action order."""
+    qa, wa, qb, wb = q_row[i], w_row[i], q_row[i + 1], w_row[i + 1]
+    ca, va = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
+    cb, vb = center_q_t[i + 1, lo:lo + nn], center_w_t[i + 1, lo:lo + nn]
+    if first:
+        for j in range(nn):
+            d = (qa - ca[j]) * (wa * va[j])
+            e = (qb - cb[j]) * (wb * vb[j])
+            acc[j] = d * d + e * e
+    else:
+        for j in range(nn):
+            d = (qa - ca[j]) * (wa * va[j])
+            e = (qb - cb[j]) * (wb * vb[j])
+            acc[j] = (acc[j] + d * d) + e * e
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _sum_three(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+    """The terms of actions ``i, i + 1, i + 2`` in one pass, added in action order."""
+    qa, wa, qb, wb = q_row[i], w_row[i], q_row[i + 1], w_row[i + 1]
+    qc, wc = q_row[i + 2], w_row[i + 2]
+    ca, va = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
+    cb, vb = center_q_t[i + 1, lo:lo + nn], center_w_t[i + 1, lo:lo + nn]
+    cc, vc = center_q_t[i + 2, lo:lo + nn], center_w_t[i + 2, lo:lo + nn]
+    if first:
+        for j in range(nn):
+            d = (qa - ca[j]) * (wa * va[j])
+            e = (qb - cb[j]) * (wb * vb[j])
+            f = (qc - cc[j]) * (wc * vc[j])
+            acc[j] = (d * d + e * e) + f * f
+    else:
+        for j in range(nn):
+            d = (qa - ca[j]) * (wa * va[j])
+            e = (qb - cb[j]) * (wb * vb[j])
+            f = (qc - cc[j]) * (wc * vc[j])
+            acc[j] = ((acc[j] + d * d) + e * e) + f * f
+
+
+# the bits of +inf: a sum of squares at or above it (inf, a NaN), or with the sign bit set
+# (a NaN), is no number to order by its bits
+_INF_BITS = np.int64(0x7FF0000000000000)
+
+
+@nb.njit(cache=True, _nrt=False)
+def _first_min(dist, n):
+    """The first ``j < n`` whose ``dist[j]`` is the least (ties: the lowest), as the loop
+    ``if dist[j] < best`` from ``best = inf`` finds it (0 when no entry is below inf).
+
+    For the sums of squares of eq. 15 (``+0 <= x < inf``) the order of the values is that of
+    their bits read as integers, so both loops below are integer min-reductions that
+    vectorise: the least bits, then the first index holding them. Any other entry (a NaN, an
+    infinity: no such sum arises from finite points) takes the plain loop.
+    """
+    bits = dist.view(np.int64)
+    least = _INF_BITS
+    for j in range(n):
+        least = min(least, bits[j])
+    if least < 0 or least >= _INF_BITS:
+        best = 0
+        best_d = np.inf
+        for j in range(n):
+            if dist[j] < best_d:
+                best_d = dist[j]
+                best = j
+        return best
+    first = n
+    for j in range(n):
+        first = min(first, j if bits[j] == least else n)
+    return first
+
+
 @nb.njit(cache=True, _nrt=False)
 def nearest_concept(q_row, w_row, lo, hi, center_q_t, center_w_t, dist):
     """Nearest concept among rows ``lo:hi`` to the point ``q_row`` (eq. 14, 15).
 
-    Eq. 15 as ``|q_i - Q_i| * (w_i * W_i)`` with the reciprocals ``w = 1 / (u + 1)`` of the
-    point and ``W = 1 / (U + 1)`` of the concepts computed beforehand: products, not
+    Eq. 15 as ``(q_i - Q_i) * (w_i * W_i)``, squared, with the reciprocals ``w = 1 / (u + 1)``
+    of the point and ``W = 1 / (U + 1)`` of the concepts computed beforehand: products, not
     divisions, in the hot loop (equal to the quotient up to rounding). The concepts' arrays
     are transposed, one row per action, and the squared distances of all candidates are
-    summed action by action into ``dist`` (scratch, one entry per concept row): each
-    concept's sum takes its terms in action order, as a loop per concept would, and the loop
-    over contiguous concepts vectorises. Ties go to the lowest row.
+    summed into ``dist`` (scratch, at least one entry per column of the concepts' arrays),
+    up to three actions per pass: each concept's sum takes its terms in action order, as a
+    loop per concept would, and the loop over contiguous concepts vectorises. Ties go to the
+    lowest row.
+
+    Exactly the sums of the plain loop (:func:`fconcepts.reference.nearest`): the square of
+    ``(q - Q) * p`` equals that of ``|q - Q| * p`` bit for bit (rounding to nearest is
+    symmetric in the sign), and a pass of several actions rounds after each addition in the
+    same order as one pass per action (the first term starts the sum: ``0 + x == x``). The
+    loops run over the level's concepts rounded up to a multiple of :data:`PAD` where the
+    arrays have the columns (:func:`fconcepts.transfer.TransferPolicy.advice_bundle` pads
+    them); the extra sums are never compared.
     """
     n = hi - lo
-    acc = dist[lo:hi]
-    for j in range(n):
-        acc[j] = 0.0
-    for i in range(q_row.shape[0]):
-        qi, wi = q_row[i], w_row[i]
-        cq, cw = center_q_t[i, lo:hi], center_w_t[i, lo:hi]
-        for j in range(n):
-            d = abs(qi - cq[j]) * (wi * cw[j])
-            acc[j] += d * d
-    best = 0
-    best_d = np.inf
-    for j in range(n):
-        if acc[j] < best_d:
-            best_d = acc[j]
-            best = j
-    return lo + best
+    nn = min((n + PAD - 1) // PAD * PAD, center_q_t.shape[1] - lo, dist.shape[0])
+    acc = dist[:nn]
+    m = q_row.shape[0]
+    i = 0
+    while i < m:  # passes of three actions, then two or one
+        if m - i >= 3:
+            _sum_three(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            i += 3
+        elif m - i == 2:
+            _sum_two(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            i += 2
+        else:
+            _sum_one(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            i += 1
+    return lo + _first_min(dist, n)
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -80,17 +182,31 @@ def advising_concept(s, s_w, M, tables, advice, point_q, point_w, dist):
             point_w[i] = 1.0 / (advice.query_u[s_w, i] + 1.0)
         return nearest_concept(advice.query_q[s_w], point_w, lo, hi, advice.center_q_t,
                                advice.center_w_t, dist)
+    return own_concept(s, Q, U, lo, hi, advice.top, advice.center_q_t, advice.center_w_t,
+                       point_q, point_w, dist)
+
+
+@nb.njit(cache=True, _nrt=False)
+def own_concept(s, Q, U, lo, hi, top, center_q_t, center_w_t, point_q, point_w, dist):
+    """The concept among rows ``lo:hi`` nearest to the target's own functional point of
+    state ``s`` (``Q(s), U(s)``; eq. 6, 14, 15), or ``top`` when ``Q(s)`` is all zero
+    (L = 0: no functional point yet; SPEC 7 step 3).
+
+    The paper's lookup on arrays alone: the learner's hot path calls it with the arrays it
+    took out of their bundles before its loop, so that a step passes no bundle (a call
+    copies every field of the bundles it is given). ``point_q, point_w`` (m,) are scratch.
+    """
+    m = Q.shape[1]
     norm = 0.0
     for i in range(m):
         norm += Q[s, i] * Q[s, i]
     norm = np.sqrt(norm)
     if norm == 0.0:
-        return advice.top  # L = 0: no functional point yet (SPEC 7 step 3)
+        return top
     for i in range(m):
         point_q[i] = Q[s, i] / norm
         point_w[i] = 1.0 / (U[s, i] / norm + 1.0)  # u = U / L (eq. 6)
-    return nearest_concept(point_q, point_w, lo, hi, advice.center_q_t, advice.center_w_t,
-                           dist)
+    return nearest_concept(point_q, point_w, lo, hi, center_q_t, center_w_t, dist)
 
 
 @nb.njit(cache=True, _nrt=False)

@@ -13,9 +13,11 @@ import numpy as np
 from fconcepts._kernels.advice import (
     HANDOVER_OFF,
     LEVEL_FLAT,
+    QUERY_OWN,
     advice_row,
     advising_concept,
     hand_over,
+    own_concept,
 )
 from fconcepts._kernels.bundles import Scratch
 from fconcepts._kernels.identification import (
@@ -131,6 +133,9 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     alpha, gamma, K, U0 = params.alpha, params.gamma, params.K, params.U0
     action_values, H, h_adv = advice.action_values, advice.H, advice.advise_visits
     flat = advice.level_mode == LEVEL_FLAT
+    own_query = advice.query_mode == QUERY_OWN
+    level_offsets, top = advice.level_offsets, advice.top
+    center_q_t, center_w_t = advice.center_q_t, advice.center_w_t
     adv_tau = advice.tau
     optimal, level_advised, level_optimal = out.optimal, out.level_advised, out.level_optimal
     outcome_counts, rsum, rsq = out.outcome_counts, state.rsum, state.rsq
@@ -187,7 +192,12 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
             elif M < h_adv and (not fade or uniform(rng_state) * h_adv >= M) and (
                     gate <= 0.0 or belief_confidence(filt, src_best, buf) >= gate):
-                if lookup:  # the paper's lookup, called directly: the hot path
+                if lookup and own_query:  # the paper's lookup, on arrays: the hot path
+                    level = 1 if flat else H - M
+                    vals = action_values[own_concept(s, Q, U, level_offsets[level - 1],
+                                                     level_offsets[level], top, center_q_t,
+                                                     center_w_t, point_q, point_w, dist)]
+                elif lookup:  # oracle-query: the lookup with a given point
                     vals = action_values[advising_concept(s, s_w, M, tables, advice, point_q,
                                                           point_w, dist)]
                 elif localise:
