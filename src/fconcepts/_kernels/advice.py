@@ -95,6 +95,38 @@ def _sum_three(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
             acc[j] = ((acc[j] + d * d) + e * e) + f * f
 
 
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _sum_six(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+    """The terms of actions ``i .. i + 5`` in one pass, added in action order."""
+    q0, w0, q1, w1 = q_row[i], w_row[i], q_row[i + 1], w_row[i + 1]
+    q2, w2, q3, w3 = q_row[i + 2], w_row[i + 2], q_row[i + 3], w_row[i + 3]
+    q4, w4, q5, w5 = q_row[i + 4], w_row[i + 4], q_row[i + 5], w_row[i + 5]
+    c0, v0 = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
+    c1, v1 = center_q_t[i + 1, lo:lo + nn], center_w_t[i + 1, lo:lo + nn]
+    c2, v2 = center_q_t[i + 2, lo:lo + nn], center_w_t[i + 2, lo:lo + nn]
+    c3, v3 = center_q_t[i + 3, lo:lo + nn], center_w_t[i + 3, lo:lo + nn]
+    c4, v4 = center_q_t[i + 4, lo:lo + nn], center_w_t[i + 4, lo:lo + nn]
+    c5, v5 = center_q_t[i + 5, lo:lo + nn], center_w_t[i + 5, lo:lo + nn]
+    if first:
+        for j in range(nn):
+            a = (q0 - c0[j]) * (w0 * v0[j])
+            b = (q1 - c1[j]) * (w1 * v1[j])
+            c = (q2 - c2[j]) * (w2 * v2[j])
+            d = (q3 - c3[j]) * (w3 * v3[j])
+            e = (q4 - c4[j]) * (w4 * v4[j])
+            f = (q5 - c5[j]) * (w5 * v5[j])
+            acc[j] = ((((a * a + b * b) + c * c) + d * d) + e * e) + f * f
+    else:
+        for j in range(nn):
+            a = (q0 - c0[j]) * (w0 * v0[j])
+            b = (q1 - c1[j]) * (w1 * v1[j])
+            c = (q2 - c2[j]) * (w2 * v2[j])
+            d = (q3 - c3[j]) * (w3 * v3[j])
+            e = (q4 - c4[j]) * (w4 * v4[j])
+            f = (q5 - c5[j]) * (w5 * v5[j])
+            acc[j] = (((((acc[j] + a * a) + b * b) + c * c) + d * d) + e * e) + f * f
+
+
 # the bits of +inf: a sum of squares at or above it (inf, a NaN), or with the sign bit set
 # (a NaN), is no number to order by its bits
 _INF_BITS = np.int64(0x7FF0000000000000)
@@ -155,7 +187,10 @@ def nearest_concept(q_row, w_row, lo, hi, center_q_t, center_w_t, dist):
     m = q_row.shape[0]
     i = 0
     while i < m:  # passes of three actions, then two or one
-        if m - i >= 3:
+        if m - i >= 6:
+            _sum_six(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            i += 6
+        elif m - i >= 3:
             _sum_three(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
             i += 3
         elif m - i == 2:

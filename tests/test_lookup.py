@@ -1,0 +1,118 @@
+"""The paper's lookup (eq. 14, 15; ``fconcepts._kernels.advice.nearest_concept``) equals the
+plain loop of :func:`fconcepts.reference.nearest` bit for bit, for every number of actions
+(each combination of its passes of six, three, two and one actions), with and without the
+padding columns, on points and concepts made to tie; and its integer reductions find the first
+least entry as the plain loop does, NaN and infinities included (issue 14)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fconcepts import reference
+from fconcepts._kernels.advice import PAD, _first_min, nearest_concept
+
+# a few values, so that equal terms, equal sums and ties between concepts are frequent
+GRID = np.array([-1.0, -0.5, 0.0, 0.1, 0.3, 1 / 3, 0.5, 0.7, 1.0])
+
+
+def concepts(rng, n, m, grid):
+    """Centres and uncertainties of ``n`` concepts (``grid``: values drawn from GRID)."""
+    if grid:
+        cq = rng.choice(GRID, (n, m))
+        cu = rng.choice(np.array([0.0, 0.0, 0.5, 1.0, 3.0]), (n, m))
+    else:
+        cq = rng.uniform(-1, 1, (n, m))
+        cu = np.where(rng.random((n, m)) < 0.6, 0.0, rng.exponential(0.3, (n, m)))
+    if n > 2:
+        cq[n - 1], cu[n - 1] = cq[n // 2], cu[n // 2]  # an exact duplicate: a tie
+    return cq, cu
+
+
+def kernel_arrays(cq, cu, pad):
+    """The transposed arrays of the advice bundle (``pad`` columns after the last concept)."""
+    n, m = cq.shape
+    cqt, cwt = np.zeros((m, n + pad)), np.ones((m, n + pad))
+    cqt[:, :n], cwt[:, :n] = cq.T, (1.0 / (cu + 1.0)).T
+    return cqt, cwt
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 9), n=st.integers(1, 40),
+       first=st.integers(0, 5), grid=st.booleans(), pad=st.sampled_from([0, PAD]))
+def test_nearest_concept_equals_the_plain_loop(seed, m, n, first, grid, pad):
+    rng = np.random.default_rng(seed)
+    cq, cu = concepts(rng, first + n + 3, m, grid)
+    cqt, cwt = kernel_arrays(cq, cu, pad)
+    lo, hi = first, first + n
+    for _ in range(5):
+        if grid:
+            q = rng.choice(GRID, m)
+            u = rng.choice(np.array([0.0, 0.5, 1000.0]), m)
+        else:
+            q = cq[rng.integers(lo, hi)] + rng.normal(0, 1e-3, m) * (rng.random(m) < 0.5)
+            u = rng.exponential(1.0, m)
+        w = 1.0 / (u + 1.0)  # the point's weights, as the kernel's caller computes them
+        got = nearest_concept(q, w, lo, hi, cqt, cwt, np.empty(cqt.shape[1]))
+        want = reference.nearest(list(q), list(u), range(lo, hi), cq, cu)
+        assert got == want
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4, 5, 6, 7, 8, 12])
+def test_a_tie_goes_to_the_lowest_row_for_every_number_of_actions(m):
+    cq = np.tile(np.linspace(-1, 1, m), (20, 1))
+    cq[3] += 0.5  # rows 0-2 and 4-19 all tie; row 3 is farther
+    cqt, cwt = kernel_arrays(cq, np.zeros_like(cq), PAD)
+    q = np.linspace(-1, 1, m)
+    assert nearest_concept(q, np.ones(m), 2, 20, cqt, cwt, np.empty(20 + PAD)) == 2
+    assert nearest_concept(q, np.ones(m), 3, 20, cqt, cwt, np.empty(20 + PAD)) == 4
+
+
+def plain_first_min(d):
+    best, best_d = 0, np.inf
+    for j, x in enumerate(d):
+        if x < best_d:
+            best, best_d = j, x
+    return best
+
+
+@pytest.mark.parametrize("entries", [
+    [3.0, 1.0, 2.0, 1.0],
+    [np.inf, np.inf],
+    [np.nan, 2.0, np.nan, 1.0, 1.0],
+    [-np.nan, 5.0, 4.0],  # a NaN with its sign bit set: negative as an integer
+    [np.nan, np.inf, np.nan],
+    [-0.0, 0.0, 1.0],  # no sum of squares is -0.0, but the reductions must not be fooled
+    [0.0, -0.0],
+    [5e-324, 0.0, 5e-324],
+    [np.inf, 1e308, np.nan],
+])
+def test_first_min_is_the_plain_loop_on_any_entries(entries):
+    d = np.array(entries + [7.0] * PAD)  # the entries after n are never read
+    assert _first_min(d, len(entries)) == plain_first_min(entries)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 1e-300, 0.25, 0.5, 1.0, 2.0, np.inf, np.nan]),
+                min_size=1, max_size=30))
+def test_first_min_is_the_plain_loop_on_drawn_entries(entries):
+    assert _first_min(np.array(entries), len(entries)) == plain_first_min(entries)
+
+
+@pytest.mark.parametrize("m", [3, 4, 5, 6, 7, 8, 9])  # with two, both orders agree
+def test_the_sums_round_in_action_order(m):
+    """Concepts whose terms are permutations of each other have the same exact distance; the
+    rounded sums, added in action order, tell them apart by an ulp or so: the kernel must pick
+    the one the plain loop picks (an addition in another order would not)."""
+    rng = np.random.default_rng(m)
+    hits = 0
+    for _ in range(60):
+        v = rng.uniform(0.1, 1.0, m) * 10.0 ** rng.integers(-3, 1, m)
+        cq = np.array([rng.permutation(v) for _ in range(24)])
+        cu = np.zeros_like(cq)
+        cqt, cwt = kernel_arrays(cq, cu, PAD)
+        q, u = np.zeros(m), np.zeros(m)
+        want = reference.nearest(list(q), list(u), range(24), cq, cu)
+        assert nearest_concept(q, 1.0 / (u + 1.0), 0, 24, cqt, cwt, np.empty(24 + PAD)) == want
+        hits += want != 0  # the order of the additions decided
+    assert hits > 0
