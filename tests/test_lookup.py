@@ -1,8 +1,9 @@
 """The paper's lookup (eq. 14, 15; ``fconcepts._kernels.advice.nearest_concept``) equals the
 plain loop of :func:`fconcepts.reference.nearest` bit for bit, for every number of actions
-(each combination of its passes of six, three, two and one actions), with and without the
-padding columns, on points and concepts made to tie; and its integer reductions find the first
-least entry as the plain loop does, NaN and infinities included (issue 14)."""
+(each combination of its passes of six, three, two and one actions), on one level among
+others, with and without its padding columns, on points and concepts made to tie; and its
+integer reductions find the first least entry as the plain loop does, NaN and infinities
+included (issue 14)."""
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 from fconcepts import reference
 from fconcepts._kernels.advice import PAD, _first_min, nearest_concept
+from fconcepts.transfer import concept_blocks
 
 # a few values, so that equal terms, equal sums and ties between concepts are frequent
 GRID = np.array([-1.0, -0.5, 0.0, 0.1, 0.3, 1 / 3, 0.5, 0.7, 1.0])
@@ -29,21 +31,23 @@ def concepts(rng, n, m, grid):
     return cq, cu
 
 
-def kernel_arrays(cq, cu, pad):
-    """The transposed arrays of the advice bundle (``pad`` columns after the last concept)."""
-    n, m = cq.shape
-    cqt, cwt = np.zeros((m, n + pad)), np.ones((m, n + pad))
-    cqt[:, :n], cwt[:, :n] = cq.T, (1.0 / (cu + 1.0)).T
-    return cqt, cwt
+def lookup(q, u, lo, hi, cq, cu, scratch=None):
+    """The kernel's nearest concept among rows ``lo:hi``, taken as one level of the blocks
+    the advice bundle holds (:func:`fconcepts.transfer.concept_blocks`)."""
+    centers, blocks = concept_blocks(cq, cu, np.array([0, lo, hi, len(cq)]))
+    width = (blocks[2] - blocks[1]) // (2 * cq.shape[1])
+    dist = np.empty(width if scratch is None else scratch)
+    return nearest_concept(np.asarray(q, dtype=float), 1.0 / (np.asarray(u) + 1.0), lo, hi,
+                           blocks[1], width, centers, dist)
 
 
 @settings(max_examples=300, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 9), n=st.integers(1, 40),
-       first=st.integers(0, 5), grid=st.booleans(), pad=st.sampled_from([0, PAD]))
-def test_nearest_concept_equals_the_plain_loop(seed, m, n, first, grid, pad):
+       first=st.integers(1, 5), grid=st.booleans(), short=st.booleans())
+def test_nearest_concept_equals_the_plain_loop(seed, m, n, first, grid, short):
+    """``short``: scratch of exactly n entries (the padding columns are then not summed)."""
     rng = np.random.default_rng(seed)
     cq, cu = concepts(rng, first + n + 3, m, grid)
-    cqt, cwt = kernel_arrays(cq, cu, pad)
     lo, hi = first, first + n
     for _ in range(5):
         if grid:
@@ -52,8 +56,7 @@ def test_nearest_concept_equals_the_plain_loop(seed, m, n, first, grid, pad):
         else:
             q = cq[rng.integers(lo, hi)] + rng.normal(0, 1e-3, m) * (rng.random(m) < 0.5)
             u = rng.exponential(1.0, m)
-        w = 1.0 / (u + 1.0)  # the point's weights, as the kernel's caller computes them
-        got = nearest_concept(q, w, lo, hi, cqt, cwt, np.empty(cqt.shape[1]))
+        got = lookup(q, u, lo, hi, cq, cu, n if short else None)
         want = reference.nearest(list(q), list(u), range(lo, hi), cq, cu)
         assert got == want
 
@@ -62,10 +65,9 @@ def test_nearest_concept_equals_the_plain_loop(seed, m, n, first, grid, pad):
 def test_a_tie_goes_to_the_lowest_row_for_every_number_of_actions(m):
     cq = np.tile(np.linspace(-1, 1, m), (20, 1))
     cq[3] += 0.5  # rows 0-2 and 4-19 all tie; row 3 is farther
-    cqt, cwt = kernel_arrays(cq, np.zeros_like(cq), PAD)
-    q = np.linspace(-1, 1, m)
-    assert nearest_concept(q, np.ones(m), 2, 20, cqt, cwt, np.empty(20 + PAD)) == 2
-    assert nearest_concept(q, np.ones(m), 3, 20, cqt, cwt, np.empty(20 + PAD)) == 4
+    q, u = np.linspace(-1, 1, m), np.zeros(m)
+    assert lookup(q, u, 2, 20, cq, np.zeros_like(cq)) == 2
+    assert lookup(q, u, 3, 20, cq, np.zeros_like(cq)) == 4
 
 
 def plain_first_min(d):
@@ -110,9 +112,8 @@ def test_the_sums_round_in_action_order(m):
         v = rng.uniform(0.1, 1.0, m) * 10.0 ** rng.integers(-3, 1, m)
         cq = np.array([rng.permutation(v) for _ in range(24)])
         cu = np.zeros_like(cq)
-        cqt, cwt = kernel_arrays(cq, cu, PAD)
         q, u = np.zeros(m), np.zeros(m)
         want = reference.nearest(list(q), list(u), range(24), cq, cu)
-        assert nearest_concept(q, 1.0 / (u + 1.0), 0, 24, cqt, cwt, np.empty(24 + PAD)) == want
+        assert lookup(q, u, 0, 24, cq, cu) == want
         hits += want != 0  # the order of the additions decided
     assert hits > 0

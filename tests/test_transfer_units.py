@@ -34,7 +34,7 @@ from fconcepts.errors import InputError
 from fconcepts.hierarchy import HierarchyArrays
 from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner
-from fconcepts.transfer import PolicyReuse, TransferPolicy
+from fconcepts.transfer import PolicyReuse, TransferPolicy, concept_blocks
 from fconcepts.worlds import FiniteWorld
 
 Arrays = HierarchyArrays  # the flat form the transfer kernel reads
@@ -113,11 +113,14 @@ def test_advice_bundle_holds_the_hierarchy_and_the_schedule():
                        advise_visits=2).advice_bundle(world())
     assert b.H == 3 and b.top == 5 and b.tau == 0.25 and b.level_mode == LEVEL_FLAT
     assert b.advise_visits == 2 and b.fade is True and b.handover == HANDOVER_EXPLORE
-    # transposed, with PAD columns after the last concept (read by the lookup, never compared)
-    assert b.center_q_t.shape == b.center_w_t.shape == (2, 6 + PAD)
-    np.testing.assert_array_equal(b.center_q_t[:, :6], arr.center_q.T)
-    np.testing.assert_array_equal(b.center_w_t[:, :6], np.full((2, 6), 1.0 / 1.5))
-    assert b.center_q_t.flags.c_contiguous and b.center_w_t.flags.c_contiguous
+    # one block per level: its centres by action, then its weights 1 / (U + 1), each row the
+    # level's concepts rounded up to PAD (padding: centre 0, weight 1, never compared)
+    np.testing.assert_array_equal(b.block_offsets, [0, 2 * 2 * PAD, 4 * 2 * PAD, 6 * 2 * PAD])
+    for lv, (lo, hi) in enumerate([(0, 3), (3, 5), (5, 6)]):
+        block = b.centers[b.block_offsets[lv]:b.block_offsets[lv + 1]].reshape(4, PAD)
+        np.testing.assert_array_equal(block[:2, :hi - lo], arr.center_q[lo:hi].T)
+        np.testing.assert_array_equal(block[2:, :hi - lo], np.full((2, hi - lo), 1.0 / 1.5))
+        assert np.all(block[:2, hi - lo:] == 0.0) and np.all(block[2:, hi - lo:] == 1.0)
     np.testing.assert_array_equal(b.action_values, arr.action_values)
     np.testing.assert_array_equal(b.level_offsets, [0, 3, 5, 6])
     assert b.query_q.shape == (0, 2) and b.query_mode == 0
@@ -413,10 +416,16 @@ def test_the_own_point_weighs_the_distance_by_its_uncertainty(delta, want):
     assert got == want
 
 
+def one_level(c, u):
+    """The lookup's block of a single level of concepts ``c`` (uncertainties ``u``)."""
+    centers, blocks = concept_blocks(c, u, np.array([0, len(c)]))
+    return blocks[1] // (2 * c.shape[1]), centers
+
+
 def test_nearest_concept_ties_go_to_the_lowest_row():
     c = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0]])  # rows 1 and 2 equally near
-    got = nearest_concept(np.array([1.0, 0.0]), np.ones(2), 0, 3, np.ascontiguousarray(c.T),
-                          np.ones((2, 3)), np.empty(3))
+    p, centers = one_level(c, np.zeros((3, 2)))
+    got = nearest_concept(np.array([1.0, 0.0]), np.ones(2), 0, 3, 0, p, centers, np.empty(p))
     assert got == 1
 
 
@@ -460,9 +469,8 @@ def test_documented_defaults():
 def test_nearest_concept_keeps_differences_below_one():
     """Squared distances 2e-20 (row 0) and 1e-20 (row 1): row 1 is nearer, however small."""
     c = np.array([[1.0, np.sqrt(2e-20)], [1.0, 1e-10]])
-    w = np.ones((2, 2))
-    got = nearest_concept(np.array([1.0, 0.0]), np.ones(2), 0, 2, np.ascontiguousarray(c.T),
-                          np.ascontiguousarray(w.T), np.empty(2))
+    p, centers = one_level(c, np.zeros((2, 2)))
+    got = nearest_concept(np.array([1.0, 0.0]), np.ones(2), 0, 2, 0, p, centers, np.empty(p))
     assert got == 1
 
 

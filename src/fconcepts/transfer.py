@@ -160,11 +160,9 @@ class TransferPolicy:
             require(qq.shape == (world.n_states, m) and qu.shape == qq.shape,
                     f"query_points must both have shape ({world.n_states}, {m})")
             mode = QUERY_GIVEN
-        center_w = 1.0 / (np.asarray(a.center_u, dtype=np.float64) + 1.0)
         return kb.Advice(
             self.n_levels,
-            _padded_t(np.asarray(a.center_q, dtype=np.float64), 0.0),
-            _padded_t(center_w, 1.0),
+            *concept_blocks(a.center_q, a.center_u, a.level_offsets),
             np.ascontiguousarray(a.action_values, dtype=np.float64),
             np.ascontiguousarray(a.level_offsets, dtype=np.int64),
             int(a.top), float(self.tau or 0.0), _LEVEL_MODES[self.levels], mode, qq, qu,
@@ -172,12 +170,42 @@ class TransferPolicy:
             HANDOVER_MODES[self.handover])
 
 
-def _padded_t(x: np.ndarray, fill: float) -> np.ndarray:
-    """``x`` (n_concepts, m) transposed, C-contiguous, with :data:`PAD` columns of ``fill``
-    after the last concept (read, never compared, by the lookup's vector loops)."""
-    out = np.full((x.shape[1], x.shape[0] + PAD), fill)
-    out[:, :x.shape[0]] = x.T
-    return out
+def concept_blocks(center_q: np.ndarray, center_u: np.ndarray,
+                   level_offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The concepts as the paper's lookup reads them (``Advice.centers``, ``block_offsets``).
+
+    One block per level, contiguous: the centres of the level's concepts, one row per action,
+    then their weights ``1 / (U + 1)`` (eq. 15's form), each row the level's number of
+    concepts rounded up to a multiple of :data:`PAD` long (the padding, centre 0 and weight 1,
+    is summed by the lookup's vector loops, never compared).
+
+    Parameters
+    ----------
+    center_q, center_u : ndarray of shape (n_concepts, m)
+        The eq. 11 centres and eq. 12 uncertainties, level after level.
+    level_offsets : ndarray of shape (H + 1,)
+        Level l's concepts are rows ``level_offsets[l - 1]:level_offsets[l]``.
+
+    Returns
+    -------
+    centers : ndarray of shape (sum over levels of 2 m p_l,), float64
+    block_offsets : ndarray of shape (H + 1,), int64
+    """
+    cq = np.asarray(center_q, dtype=np.float64)
+    cw = 1.0 / (np.asarray(center_u, dtype=np.float64) + 1.0)
+    off = np.asarray(level_offsets, dtype=np.int64)
+    m = cq.shape[1]
+    sizes = np.diff(off)
+    widths = (sizes + PAD - 1) // PAD * PAD
+    blocks = np.concatenate([[0], np.cumsum(2 * m * widths)]).astype(np.int64)
+    centers = np.empty(int(blocks[-1]))
+    for lv, (n, p) in enumerate(zip(sizes, widths, strict=True)):
+        block = np.zeros((2 * m, p))
+        block[m:] = 1.0
+        block[:m, :n] = cq[off[lv]:off[lv + 1]].T
+        block[m:, :n] = cw[off[lv]:off[lv + 1]].T
+        centers[blocks[lv]:blocks[lv + 1]] = block.ravel()
+    return centers, blocks
 
 
 @dataclass(eq=False)

@@ -34,61 +34,73 @@ HANDOVER_EXPLORE = 2  # untried actions of s raised to the best tried value (opt
 HANDOVER_UNTRIED = 3  # untried actions of s set to their advised values
 
 
-# Advice.center_q_t / center_w_t carry this many columns after the last concept, so that the
-# lookup's vector loops may run over a level's concepts rounded up to a multiple of it
+# Each level's block in Advice.centers is this many columns wide or a multiple of it, so that
+# the lookup's vector loops run over whole blocks
 PAD = 8
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _sum_one(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
-    """``acc[j] (+)= t_i(j)`` for ``j < nn``: action ``i``'s term of eq. 15 for the concepts
-    from row ``lo`` (see :func:`nearest_concept`)."""
+def _rows(centers, base, p, m, i):
+    """The first ``p`` entries of action ``i``'s row of centres and of weights in the block
+    at ``base`` (``base[0]``; its rows ``base[1]`` long)."""
+    c = base[0] + i * base[1]
+    v = base[0] + (m + i) * base[1]
+    return centers[c:c + p], centers[v:v + p]
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _sum_one(first, acc, q_row, w_row, i, base, p, centers):
+    """``acc[j] (+)= t_i(j)`` for the first ``p`` columns of the block ``base`` (its start and
+    its rows' length): action ``i``'s term of eq. 15 (see :func:`nearest_concept`)."""
+    m = q_row.shape[0]
     qa, wa = q_row[i], w_row[i]
-    ca, va = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
+    ca, va = _rows(centers, base, p, m, i)
     if first:
-        for j in range(nn):
+        for j in range(p):
             d = (qa - ca[j]) * (wa * va[j])
             acc[j] = d * d
     else:
-        for j in range(nn):
+        for j in range(p):
             d = (qa - ca[j]) * (wa * va[j])
             acc[j] += d * d
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _sum_two(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+def _sum_two(first, acc, q_row, w_row, i, base, p, centers):
     """The terms of actions ``i, i + 1`` in one pass, added in action order."""
+    m = q_row.shape[0]
     qa, wa, qb, wb = q_row[i], w_row[i], q_row[i + 1], w_row[i + 1]
-    ca, va = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
-    cb, vb = center_q_t[i + 1, lo:lo + nn], center_w_t[i + 1, lo:lo + nn]
+    ca, va = _rows(centers, base, p, m, i)
+    cb, vb = _rows(centers, base, p, m, i + 1)
     if first:
-        for j in range(nn):
+        for j in range(p):
             d = (qa - ca[j]) * (wa * va[j])
             e = (qb - cb[j]) * (wb * vb[j])
             acc[j] = d * d + e * e
     else:
-        for j in range(nn):
+        for j in range(p):
             d = (qa - ca[j]) * (wa * va[j])
             e = (qb - cb[j]) * (wb * vb[j])
             acc[j] = (acc[j] + d * d) + e * e
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _sum_three(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+def _sum_three(first, acc, q_row, w_row, i, base, p, centers):
     """The terms of actions ``i, i + 1, i + 2`` in one pass, added in action order."""
+    m = q_row.shape[0]
     qa, wa, qb, wb = q_row[i], w_row[i], q_row[i + 1], w_row[i + 1]
     qc, wc = q_row[i + 2], w_row[i + 2]
-    ca, va = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
-    cb, vb = center_q_t[i + 1, lo:lo + nn], center_w_t[i + 1, lo:lo + nn]
-    cc, vc = center_q_t[i + 2, lo:lo + nn], center_w_t[i + 2, lo:lo + nn]
+    ca, va = _rows(centers, base, p, m, i)
+    cb, vb = _rows(centers, base, p, m, i + 1)
+    cc, vc = _rows(centers, base, p, m, i + 2)
     if first:
-        for j in range(nn):
+        for j in range(p):
             d = (qa - ca[j]) * (wa * va[j])
             e = (qb - cb[j]) * (wb * vb[j])
             f = (qc - cc[j]) * (wc * vc[j])
             acc[j] = (d * d + e * e) + f * f
     else:
-        for j in range(nn):
+        for j in range(p):
             d = (qa - ca[j]) * (wa * va[j])
             e = (qb - cb[j]) * (wb * vb[j])
             f = (qc - cc[j]) * (wc * vc[j])
@@ -96,19 +108,20 @@ def _sum_three(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
-def _sum_six(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
+def _sum_six(first, acc, q_row, w_row, i, base, p, centers):
     """The terms of actions ``i .. i + 5`` in one pass, added in action order."""
+    m = q_row.shape[0]
     q0, w0, q1, w1 = q_row[i], w_row[i], q_row[i + 1], w_row[i + 1]
     q2, w2, q3, w3 = q_row[i + 2], w_row[i + 2], q_row[i + 3], w_row[i + 3]
     q4, w4, q5, w5 = q_row[i + 4], w_row[i + 4], q_row[i + 5], w_row[i + 5]
-    c0, v0 = center_q_t[i, lo:lo + nn], center_w_t[i, lo:lo + nn]
-    c1, v1 = center_q_t[i + 1, lo:lo + nn], center_w_t[i + 1, lo:lo + nn]
-    c2, v2 = center_q_t[i + 2, lo:lo + nn], center_w_t[i + 2, lo:lo + nn]
-    c3, v3 = center_q_t[i + 3, lo:lo + nn], center_w_t[i + 3, lo:lo + nn]
-    c4, v4 = center_q_t[i + 4, lo:lo + nn], center_w_t[i + 4, lo:lo + nn]
-    c5, v5 = center_q_t[i + 5, lo:lo + nn], center_w_t[i + 5, lo:lo + nn]
+    c0, v0 = _rows(centers, base, p, m, i)
+    c1, v1 = _rows(centers, base, p, m, i + 1)
+    c2, v2 = _rows(centers, base, p, m, i + 2)
+    c3, v3 = _rows(centers, base, p, m, i + 3)
+    c4, v4 = _rows(centers, base, p, m, i + 4)
+    c5, v5 = _rows(centers, base, p, m, i + 5)
     if first:
-        for j in range(nn):
+        for j in range(p):
             a = (q0 - c0[j]) * (w0 * v0[j])
             b = (q1 - c1[j]) * (w1 * v1[j])
             c = (q2 - c2[j]) * (w2 * v2[j])
@@ -117,7 +130,7 @@ def _sum_six(first, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t):
             f = (q5 - c5[j]) * (w5 * v5[j])
             acc[j] = ((((a * a + b * b) + c * c) + d * d) + e * e) + f * f
     else:
-        for j in range(nn):
+        for j in range(p):
             a = (q0 - c0[j]) * (w0 * v0[j])
             b = (q1 - c1[j]) * (w1 * v1[j])
             c = (q2 - c2[j]) * (w2 * v2[j])
@@ -161,71 +174,69 @@ def _first_min(dist, n):
 
 
 @nb.njit(cache=True, _nrt=False)
-def nearest_concept(q_row, w_row, lo, hi, center_q_t, center_w_t, dist):
-    """Nearest concept among rows ``lo:hi`` to the point ``q_row`` (eq. 14, 15).
+def nearest_concept(q_row, w_row, lo, hi, base, p, centers, dist):
+    """Nearest concept among rows ``lo:hi`` (one level, its block of ``centers`` at ``base``,
+    ``p`` columns wide) to the point ``q_row`` (eq. 14, 15). Ties go to the lowest row.
 
     Eq. 15 as ``(q_i - Q_i) * (w_i * W_i)``, squared, with the reciprocals ``w = 1 / (u + 1)``
     of the point and ``W = 1 / (U + 1)`` of the concepts computed beforehand: products, not
-    divisions, in the hot loop (equal to the quotient up to rounding). The concepts' arrays
-    are transposed, one row per action, and the squared distances of all candidates are
-    summed into ``dist`` (scratch, at least one entry per column of the concepts' arrays),
-    up to three actions per pass: each concept's sum takes its terms in action order, as a
-    loop per concept would, and the loop over contiguous concepts vectorises. Ties go to the
-    lowest row.
+    divisions, in the hot loop (equal to the quotient up to rounding). A level's block holds
+    its concepts' centres, one row per action, then their weights, each row ``p`` long
+    (:func:`fconcepts.transfer.concept_blocks`): the squared distances of all the level's
+    concepts are summed into ``dist`` (scratch, at least ``p`` entries), up to six actions
+    per pass, and the loops over contiguous concepts vectorise.
 
     Exactly the sums of the plain loop (:func:`fconcepts.reference.nearest`): the square of
     ``(q - Q) * p`` equals that of ``|q - Q| * p`` bit for bit (rounding to nearest is
     symmetric in the sign), and a pass of several actions rounds after each addition in the
-    same order as one pass per action (the first term starts the sum: ``0 + x == x``). The
-    loops run over the level's concepts rounded up to a multiple of :data:`PAD` where the
-    arrays have the columns (:func:`fconcepts.transfer.TransferPolicy.advice_bundle` pads
-    them); the extra sums are never compared.
+    same order as one pass per action (the first term starts the sum: ``0 + x == x``); the
+    padding columns after the level's ``hi - lo`` concepts are summed, never compared.
     """
-    n = hi - lo
-    nn = min((n + PAD - 1) // PAD * PAD, center_q_t.shape[1] - lo, dist.shape[0])
-    acc = dist[:nn]
+    block = (base, p)
+    p = min(p, dist.shape[0])
+    acc = dist[:p]
     m = q_row.shape[0]
     i = 0
-    while i < m:  # passes of three actions, then two or one
+    while i < m:  # passes of six actions, then three, two or one
         if m - i >= 6:
-            _sum_six(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            _sum_six(i == 0, acc, q_row, w_row, i, block, p, centers)
             i += 6
         elif m - i >= 3:
-            _sum_three(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            _sum_three(i == 0, acc, q_row, w_row, i, block, p, centers)
             i += 3
         elif m - i == 2:
-            _sum_two(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            _sum_two(i == 0, acc, q_row, w_row, i, block, p, centers)
             i += 2
         else:
-            _sum_one(i == 0, acc, nn, q_row, w_row, i, lo, center_q_t, center_w_t)
+            _sum_one(i == 0, acc, q_row, w_row, i, block, p, centers)
             i += 1
-    return lo + _first_min(dist, n)
+    return lo + _first_min(dist, hi - lo)
 
 
 @nb.njit(cache=True, _nrt=False)
 def advising_concept(s, s_w, M, tables, advice, point_q, point_w, dist):
     """The concept that advises state ``s`` (world state ``s_w``) visited ``M < H`` times:
-    the paper's lookup (SPEC 7 step 3). ``point_q, point_w`` (m,) and ``dist`` (one entry
-    per concept row) are scratch space."""
-    Q, U = tables.Q, tables.U
+    the paper's lookup (SPEC 7 step 3). ``point_q, point_w`` (m,) and ``dist`` (at least
+    one entry per concept row, and :data:`PAD`) are scratch space."""
     level = 1 if advice.level_mode == LEVEL_FLAT else advice.H - M
-    lo = advice.level_offsets[level - 1]
-    hi = advice.level_offsets[level]
-    m = Q.shape[1]
     if advice.query_mode == QUERY_GIVEN:
-        for i in range(m):
+        off, blocks = advice.level_offsets, advice.block_offsets
+        base = blocks[level - 1]
+        p = (blocks[level] - base) // (2 * point_w.shape[0])
+        for i in range(point_w.shape[0]):
             point_w[i] = 1.0 / (advice.query_u[s_w, i] + 1.0)
-        return nearest_concept(advice.query_q[s_w], point_w, lo, hi, advice.center_q_t,
-                               advice.center_w_t, dist)
-    return own_concept(s, Q, U, lo, hi, advice.top, advice.center_q_t, advice.center_w_t,
-                       point_q, point_w, dist)
+        return nearest_concept(advice.query_q[s_w], point_w, off[level - 1], off[level], base,
+                               p, advice.centers, dist)
+    return own_concept(s, tables.Q, tables.U, level, advice.level_offsets,
+                       advice.block_offsets, advice.top, advice.centers, point_q, point_w, dist)
 
 
 @nb.njit(cache=True, _nrt=False)
-def own_concept(s, Q, U, lo, hi, top, center_q_t, center_w_t, point_q, point_w, dist):
-    """The concept among rows ``lo:hi`` nearest to the target's own functional point of
-    state ``s`` (``Q(s), U(s)``; eq. 6, 14, 15), or ``top`` when ``Q(s)`` is all zero
-    (L = 0: no functional point yet; SPEC 7 step 3).
+def own_concept(s, Q, U, level, level_offsets, block_offsets, top, centers, point_q, point_w,
+                dist):
+    """The concept of ``level`` nearest to the target's own functional point of state ``s``
+    (``Q(s), U(s)``; eq. 6, 14, 15), or ``top`` when ``Q(s)`` is all zero (L = 0: no
+    functional point yet; SPEC 7 step 3).
 
     The paper's lookup on arrays alone: the learner's hot path calls it with the arrays it
     took out of their bundles before its loop, so that a step passes no bundle (a call
@@ -241,7 +252,9 @@ def own_concept(s, Q, U, lo, hi, top, center_q_t, center_w_t, point_q, point_w, 
     for i in range(m):
         point_q[i] = Q[s, i] / norm
         point_w[i] = 1.0 / (U[s, i] / norm + 1.0)  # u = U / L (eq. 6)
-    return nearest_concept(point_q, point_w, lo, hi, center_q_t, center_w_t, dist)
+    base = block_offsets[level - 1]
+    return nearest_concept(point_q, point_w, level_offsets[level - 1], level_offsets[level],
+                           base, (block_offsets[level] - base) // (2 * m), centers, dist)
 
 
 @nb.njit(cache=True, _nrt=False)

@@ -106,8 +106,13 @@ class Advice(NamedTuple):
     """
 
     H: int  # number of levels
-    center_q_t: np.ndarray  # (m, n_concepts) eq. 11 centres, transposed (one row per action)
-    center_w_t: np.ndarray  # (m, n_concepts) 1 / (center_u + 1), transposed: eq. 15's form
+    # the concepts as the lookup reads them, one block per level (fconcepts.transfer.
+    # concept_blocks): level l's block starts at block_offsets[l - 1] and holds 2 m rows of
+    # p = (block_offsets[l] - block_offsets[l - 1]) / (2 m) entries: the eq. 11 centres of its
+    # concepts, one row per action, then their 1 / (center_u + 1) (eq. 15's form); p is the
+    # level's number of concepts rounded up to a multiple of PAD (padding: centre 0, weight 1)
+    centers: np.ndarray  # float64
+    block_offsets: np.ndarray  # (H + 1,) int64
     action_values: np.ndarray  # (n_concepts, m) what a concept advises
     level_offsets: np.ndarray  # (H + 1,) int64
     top: int  # the top concept's row (advises a state with L = 0)
@@ -193,7 +198,7 @@ class Scratch(NamedTuple):
 
     point_q: np.ndarray  # (m,) the target's functional point q of a state
     point_w: np.ndarray  # (m,) and 1 / (u + 1)
-    dist: np.ndarray  # (n_concepts,) squared distances of the candidate concepts
+    dist: np.ndarray  # (n_concepts + PAD,) squared distances of a level's concepts
     buf: np.ndarray  # (m,) softmax weights, gate masses
     adv: np.ndarray  # (m,) the values localisation advises
     filt: np.ndarray  # (X,) localisation: the filter of the current state
@@ -202,9 +207,9 @@ class Scratch(NamedTuple):
 
 def no_advice(n_actions: int) -> Advice:
     """The advice bundle of a learner without transfer (``H = 0``)."""
-    empty, empty_t = np.zeros((0, n_actions)), np.zeros((n_actions, 0))
-    return Advice(0, empty_t, empty_t, empty, np.zeros(1, np.int64), 0, 0.0, LEVEL_PAPER,
-                  QUERY_OWN, empty, empty, 0, False, HANDOVER_OFF)
+    empty, i1 = np.zeros((0, n_actions)), np.zeros(1, np.int64)
+    return Advice(0, np.zeros(0), i1, empty, i1, 0, 0.0, LEVEL_PAPER, QUERY_OWN, empty, empty, 0,
+                  False, HANDOVER_OFF)
 
 
 def no_identification(n_actions: int) -> IdentInputs:

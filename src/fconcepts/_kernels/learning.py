@@ -13,6 +13,7 @@ import numpy as np
 from fconcepts._kernels.advice import (
     HANDOVER_OFF,
     LEVEL_FLAT,
+    PAD,
     QUERY_OWN,
     advice_row,
     advising_concept,
@@ -134,8 +135,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     action_values, H, h_adv = advice.action_values, advice.H, advice.advise_visits
     flat = advice.level_mode == LEVEL_FLAT
     own_query = advice.query_mode == QUERY_OWN
-    level_offsets, top = advice.level_offsets, advice.top
-    center_q_t, center_w_t = advice.center_q_t, advice.center_w_t
+    level_offsets, block_offsets, top = advice.level_offsets, advice.block_offsets, advice.top
+    centers = advice.centers
     adv_tau = advice.tau
     optimal, level_advised, level_optimal = out.optimal, out.level_advised, out.level_optimal
     outcome_counts, rsum, rsq = out.outcome_counts, state.rsum, state.rsq
@@ -154,7 +155,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     gate = ident.gate if localise else 0.0
     src_best = _source_best(ident, gate, m)
     n_x = ident.prior.shape[0]
-    scratch = Scratch(np.empty(m), np.empty(m), np.empty(advice.center_q_t.shape[1]),
+    scratch = Scratch(np.empty(m), np.empty(m), np.empty(action_values.shape[0] + PAD),
                       np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x))
     point_q, point_w, buf, adv = scratch.point_q, scratch.point_w, scratch.buf, scratch.adv
     bonus = params.count_bonus
@@ -194,9 +195,9 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                     gate <= 0.0 or belief_confidence(filt, src_best, buf) >= gate):
                 if lookup and own_query:  # the paper's lookup, on arrays: the hot path
                     level = 1 if flat else H - M
-                    vals = action_values[own_concept(s, Q, U, level_offsets[level - 1],
-                                                     level_offsets[level], top, center_q_t,
-                                                     center_w_t, point_q, point_w, dist)]
+                    vals = action_values[own_concept(s, Q, U, level, level_offsets,
+                                                     block_offsets, top, centers, point_q,
+                                                     point_w, dist)]
                 elif lookup:  # oracle-query: the lookup with a given point
                     vals = action_values[advising_concept(s, s_w, M, tables, advice, point_q,
                                                           point_w, dist)]
