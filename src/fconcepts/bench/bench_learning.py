@@ -63,9 +63,9 @@ def _python_rate(world, n_episodes: int) -> tuple[float, int]:
 
 
 # The conditions of the transfer bench (issue 14): the baseline, the paper's lookup, and the
-# project's best mapping-free condition. MAPPING_FREE names the latter; the `mapping-free`
-# alias, once chosen, replaces it here and nowhere else.
-MAPPING_FREE = "localisation"
+# project's best mapping-free condition, through its alias `mapping-free`
+# (fconcepts.conditions.MAPPING_FREE says which condition it stands for).
+MAPPING_FREE = "mapping-free"
 TIMED_CONDITIONS = ("none", "hierarchy", MAPPING_FREE)
 # the goal of each condition's steps per second over none's, measured in the same command
 SPEED_GOALS = {"hierarchy": 0.5, MAPPING_FREE: 0.25}
