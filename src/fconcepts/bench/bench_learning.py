@@ -77,12 +77,13 @@ GRID_MAP = "scattered20.txt"
 
 def bench_cases(quick: bool) -> list[tuple[str, str, dict, int, int]]:
     """``(label, case, options, runs, episodes)`` of each world the transfer bench times: the
-    paper's taxi protocol, and the grid world on the 20 x 20 map."""
+    paper's taxi protocol, and the grid world on the 20 x 20 map. ``quick`` takes fewer runs
+    of the same protocol (500 episodes), so that its ratios estimate the same figures."""
     from importlib import resources
 
     grid = str(resources.files("fconcepts.worlds").joinpath("maps", GRID_MAP))
-    return [("taxi", "taxi", {}, *((5, 500) if quick else (40, 500))),
-            ("grid20", "gridworld", {"map": grid}, *((2, 100) if quick else (20, 500)))]
+    return [("taxi", "taxi", {}, 5 if quick else 40, 500),
+            ("grid20", "gridworld", {"map": grid}, 1 if quick else 20, 500)]
 
 
 def _transfer_case(label: str, case: str, options: dict, runs: int,
