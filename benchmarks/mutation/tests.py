@@ -5,7 +5,8 @@ The kernel against the pure-Python reference on the small worlds, every conditio
 (``tests/test_reference_identification.py``, the ``small-*`` contexts); the hand-computed
 values of the identification (``tests/test_identification.py``) and of the transfer schedule
 (``tests/test_learning.py``) that need no case study's source; the mutation-killing tests of
-``tests/test_transfer_units.py``. The first failure ends the run (``-x``): a killed mutant.
+``tests/test_transfer_units.py``; the paper's lookup against the plain loop
+(``tests/test_lookup.py``). The first failure ends the run (``-x``): a killed mutant.
 """
 
 import sys
@@ -37,7 +38,7 @@ LEARNING = [
 
 ARGS = [
     "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore::RuntimeWarning",
-    "tests/test_transfer_units.py",
+    "tests/test_transfer_units.py", "tests/test_lookup.py",
     *(f"tests/test_identification.py::{t}" for t in IDENTIFICATION),
     *(f"tests/test_learning.py::{t}" for t in LEARNING),
     "tests/test_reference_identification.py", "-k", "small or not (gridworld or taxi)",
