@@ -33,7 +33,7 @@ def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
     once per source, then the tables pooled over the sources)."""
     from fconcepts.compare import pool, write_compare
     from fconcepts.reproduce import run_case as run
-    from fconcepts.sensitivity import _other_sources
+    from fconcepts.sensitivity import other_sources
 
     figures = not args.no_figures
     if args.sources == 1:
@@ -41,7 +41,7 @@ def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
     else:
         folder = Path(args.out) / f"{cfg.spec.name}-{args.sources}-sources"
         results = []
-        for seed in (cfg.source_seed, *_other_sources(cfg, args.sources - 1)):
+        for seed in (cfg.source_seed, *other_sources(cfg, args.sources - 1)):
             one = cfg.with_(source_seed=seed)
             label = "spawned" if seed is None else seed
             results.append(run(one, folder / f"source-{label}", jobs=jobs,

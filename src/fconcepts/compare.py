@@ -111,7 +111,7 @@ def pool(results: list, folder: Path) -> PooledResult:
 
 
 def _uses_source(name: str) -> bool:
-    return name in CONDITIONS and uses_source(name) or name not in CONDITIONS
+    return uses_source(name) if name in CONDITIONS else True  # a user's condition: assume so
 
 
 def source_steps(source) -> float | None:

@@ -71,11 +71,11 @@ def variants(base: ProtocolConfig) -> list[Variant]:
         out.append(Variant("source_episodes", f"x {f:g}",
                            replace(b, source_episodes=max(1, int(b.source_episodes * f)))))
     out += [Variant("source_seed", f"source seed {seed}", replace(b, source_seed=seed))
-            for seed in _other_sources(b)]
+            for seed in other_sources(b)]
     return out
 
 
-def _other_sources(b: ProtocolConfig, n: int = N_SOURCES) -> list[int]:
+def other_sources(b: ProtocolConfig, n: int = N_SOURCES) -> list[int]:
     """The source seeds of the ``source_seed`` group (and of ``compare --sources``): 1001..
     in development, the sources of the next evaluation indices under the evaluation protocol
     (SPEC 10)."""
@@ -130,7 +130,7 @@ def run_variants(base: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool
 
 
 def pooled(outcomes: list[Outcome], group: str, n_resamples: int = 1000, seed=0
-           ) -> dict[str, tuple[float, float, float]] | None:
+           ) -> dict | None:
     """The gain of ``hierarchy`` over ``none`` pooled over the variants of ``group`` (for the
     sources, the base variant's source too): each variant's runs a group of a nested
     bootstrap (variants with replacement, then runs within each), the mean over all runs."""
@@ -144,7 +144,7 @@ def pooled(outcomes: list[Outcome], group: str, n_resamples: int = 1000, seed=0
     rows = {(r.condition, r.metric): r for r in transfer_metrics(
         "pooled", returns, n_resamples=n_resamples, seed=seed, levels=(0.5,),
         groups=np.repeat(np.arange(len(sel)), n))}
-    return {"variants": (len(sel), 0, 0),
+    return {"variants": len(sel),
             "jumpstart": _triple(rows[("hierarchy", "jumpstart")]),
             "total_reward": _triple(rows[("hierarchy", "total_reward_gain")])}
 
@@ -191,7 +191,7 @@ def write_sensitivity(outcomes: list[Outcome], path: Path) -> None:
         if pool is not None:
             j, t = pool["jumpstart"], pool["total_reward"]
             lines.append(
-                f"  Pooled over the {pool['variants'][0]} "
+                f"  Pooled over the {pool['variants']} "
                 + ("orders" if group == "order" else "sources (the base one included)")
                 + f", nested bootstrap ({'orders' if group == 'order' else 'sources'}, then "
                 f"runs): jumpstart gain {j[0]:+.1f} [{j[1]:+.1f}, {j[2]:+.1f}], total reward "
