@@ -157,6 +157,15 @@ EXTRAS = {
     "model-matching sample explore": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_mm(c, sample=True), handover="explore")),
         {"sampled", "handover"}),
+    "localisation-sparse sample gate seed": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, sample=True, gate=0.5),
+        handover="seed")), {"sampled", "handover", "expanded"}),
+    "localisation-sparse promoted, fade, untried": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, c0=3.0, eps=0.2), fade=True,
+        handover="untried")), {"promoted", "expanded", "fade-declined", "handover"}),
+    "localisation-sparse no pruning, gate": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, prune=0.0, expand=0.9, gate=0.9))),
+        {"gate-declined", "expanded"}),
     "hierarchy fade seed": (lambda c: _run(TransferPolicy(c.hierarchy, fade=True,
                                                           handover="seed")),
                             {"fade-declined", "handover"}),
@@ -179,7 +188,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "posterior-sampling": {"sampled"}, "localisation-handover": {"handover"},
     "localisation-explore": {"handover"}, "scaled-handover": {"handover"},
     "oracle-state": {"oracle_state"}, "oracle-state-short": {"oracle_state"},
-    "count-bonus": {"bonus"},
+    "count-bonus": {"bonus"}, "localisation-sparse": {"expanded"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

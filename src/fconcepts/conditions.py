@@ -48,6 +48,12 @@ class ConditionParams:
         seed 0 among 1, 30, 300, 1000, 3000 and 1e6; docs/identification.md).
     localisation_kappa : float
         localisation: tempering exponent of the emission.
+    localisation_prune : float
+        localisation-sparse: a tracked source state whose mass falls below this times the
+        uniform share (1 / the number of source states the prior covers) moves to the floor.
+    localisation_expand : float
+        localisation-sparse: a floor holding more than this share is spread back onto the
+        prior's support as tracked mass.
     short_advice : int
         localisation-short: advise while a state's most-tried action has fewer visits than
         this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
@@ -70,6 +76,8 @@ class ConditionParams:
     localisation_eps: float = _default(ident.localisation, "eps")
     localisation_c0: float = _default(ident.localisation, "c0")
     localisation_kappa: float = _default(ident.localisation, "kappa")
+    localisation_prune: float = _default(ident.localisation, "prune")
+    localisation_expand: float = _default(ident.localisation, "expand")
     short_advice: int = 5
     signature_level: int = _default(ident.signature_identification, "level")
     signature_noise: float = _default(ident.signature_identification, "noise_var")
@@ -342,14 +350,15 @@ def _reward_signature(ctx, seed, handover="off"):
 
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
-                  gate=0.0, true_state=False):
-    key = f"localisation-{sample}-{gate}-{true_state}"
+                  gate=0.0, true_state=False, sparse=False):
+    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}"
     pr = ctx.params
 
     def make():
         loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
                                  c0=pr.localisation_c0, kappa=pr.localisation_kappa,
-                                 sample=sample, gate=gate)
+                                 sample=sample, gate=gate, sparse=sparse,
+                                 prune=pr.localisation_prune, expand=pr.localisation_expand)
         # oracle-state: the same advice with the true source state (known mapping)
         return ident.oracle_state(loc, ctx.source_percept) if true_state else loc
 
@@ -392,6 +401,10 @@ IDENTIFICATION = (
     Condition("posterior-sampling", "localisation, advising with the source values of one "
               "source state drawn from the posterior at each advised step (Thompson sampling)",
               False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
+    Condition("localisation-sparse", "localisation with the sparse filter: the posterior kept "
+              "on its support (a state below a tenth of the uniform share pruned), the prior floor in "
+              "closed form (another filter: docs/identification.md, round 3)", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),

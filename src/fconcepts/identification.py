@@ -27,7 +27,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from fconcepts._kernels import bundles as kb
-from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, IDENT_SIGNATURE
+from fconcepts._kernels.identification import (
+    IDENT_LOCALISE,
+    IDENT_NONE,
+    IDENT_SIGNATURE,
+    REWARD_TOL,
+)
 from fconcepts.errors import require
 
 
@@ -189,6 +194,9 @@ class Identification:
     sample: bool = False
     gate: float = 0.0
     truth: np.ndarray | None = None  # oracle-state only: source id per world state
+    sparse: bool = False  # localisation: the sparse filter (fconcepts._kernels.sparse_filter)
+    sp_prune: float = 0.1  # times the uniform share 1 / |prior's support|
+    sp_expand: float = 0.5
 
     def kernel_bundle(self, n_actions: int) -> kb.IdentInputs:
         """The kernel's :class:`~fconcepts._kernels.bundles.IdentInputs`: the mode, every
@@ -207,19 +215,38 @@ class Identification:
         else:
             i0, i1 = np.zeros(0, np.int64), np.zeros(1, np.int64)
             loc = (i1, e1, i0, e1, e1, i1, i0, e1, e2, e1)
+        sparse = self.mode == IDENT_LOCALISE and self.sparse
         return kb.IdentInputs(int(self.mode), float(self.eps), float(self.c0),
                               float(self.kappa), float(self.noise_var), bool(self.sample),
                               float(self.gate), int(self.sig_level), *sig, *loc,
                               np.zeros(0, np.int64) if self.truth is None
-                              else f(self.truth, dtype=np.int64))
+                              else f(self.truth, dtype=np.int64),
+                              *(self._floor_arrays(loc[4:8]) if sparse else ()))
+
+    def _floor_arrays(self, by_reward) -> tuple:
+        """The sparse filter's options and what its floor needs of the prior (see
+        :class:`~fconcepts._kernels.bundles.IdentInputs`), from the model split by reward."""
+        rew, off, _, p = by_reward
+        X, m = self.model.n_states, self.model.n_actions
+        n_rows = off.size - 1
+        row_mass = np.bincount(np.repeat(np.arange(n_rows), np.diff(off)), weights=p,
+                               minlength=n_rows)
+        floor_like = (row_mass.reshape(rew.size * m, X) @ self.prior).astype(np.float64)
+        best = np.argmax(self.src_q, axis=1)
+        prior_best = np.bincount(best, weights=self.prior, minlength=m).astype(np.float64)
+        share = float(self.sp_prune) / max(int(np.count_nonzero(self.prior)), 1)
+        return (True, share, float(self.sp_expand),
+                np.ascontiguousarray(floor_like), np.ascontiguousarray(self.prior @ self.src_q),
+                prior_best, np.cumsum(self.prior), np.flatnonzero(self.prior > 0.0))
 
     def start_state(self, n_ids: int, n_actions: int) -> kb.IdentState:
         """A fresh identification state for one target run with ``n_ids`` ids: zero reward
         sums (reward-signature) or zero soft counts over the source's states (localisation)."""
         e2 = np.zeros((0, 0))
         if self.mode == IDENT_LOCALISE:
+            extra = (np.zeros(n_ids), np.zeros(n_ids)) if self.sparse else ()
             return kb.IdentState(e2, e2, np.zeros((n_ids, self.n_source_states)),
-                                 np.zeros(n_ids))
+                                 np.zeros(n_ids), *extra)
         if self.mode == IDENT_SIGNATURE:
             shape = (n_ids, n_actions)
             return kb.IdentState(np.zeros(shape), np.zeros(shape), e2, np.zeros(0))
@@ -242,7 +269,8 @@ def signature_identification(hierarchy, model: SourceModel, level: int = 1,
 
 def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                  c0: float = 1000.0, kappa: float = 1.0, sample: bool = False,
-                 prior: np.ndarray | None = None, gate: float = 0.0) -> Identification:
+                 prior: np.ndarray | None = None, gate: float = 0.0, sparse: bool = False,
+                 prune: float = 0.1, expand: float = 0.5) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
@@ -252,8 +280,24 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     values of one source state drawn from the posterior at each advised step instead of the
     posterior mean (posterior / Thompson sampling). ``gate`` in [0, 1]: advise only when the
     posterior puts at least this mass on one action being the source's greedy one (0: always);
-    otherwise the learner's own softmax chooses."""
+    otherwise the learner's own softmax chooses. ``sparse``: the sparse filter
+    (:mod:`fconcepts._kernels.sparse_filter`: the posterior on its support, the floor in
+    closed form; another filter, so other numbers), pruning a tracked state whose mass falls
+    below ``prune`` times the uniform share (1 / the number of states the prior covers) and
+    expanding the floor when it holds more than ``expand`` of the mass; it needs ``kappa =
+    1`` and a model with at most ``MAX_REWARD_CLASSES`` distinct rewards."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
+    if sparse:
+        require(kappa == 1.0, f"the sparse filter needs kappa = 1 (its floor's closed form), "
+                f"got kappa = {kappa}; use the dense filter for another kappa")
+        require(0.0 <= prune < expand and eps < expand < 1.0,
+                f"the sparse filter needs 0 <= prune < expand < 1 and eps < expand, got prune "
+                f"= {prune}, eps = {eps}, expand = {expand}")
+        rew = np.unique(model.r[model.next >= 0])
+        require(rew.size <= MAX_REWARD_CLASSES and bool(np.all(np.diff(rew) > 2 * REWARD_TOL)),
+                f"the sparse filter needs at most {MAX_REWARD_CLASSES} distinct rewards, each "
+                f"more than {2 * REWARD_TOL} apart; this source's model has {rew.size}: use "
+                "the dense filter")
     require(0.0 <= gate <= 1.0, f"gate must lie in [0, 1], got {gate}")
     Q = np.ascontiguousarray(source_Q, dtype=np.float64)
     require(Q.shape == (model.n_states, model.n_actions), "source_Q must match the model")
@@ -267,7 +311,8 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
         prior = prior / prior.sum()
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
                           model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
-                          gate=float(gate))
+                          gate=float(gate), sparse=bool(sparse), sp_prune=float(prune),
+                          sp_expand=float(expand))
 
 
 def oracle_state(base: Identification, source_percept: np.ndarray) -> Identification:

@@ -35,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, IDENT_SIGNATURE
+from fconcepts.reference_sparse import SparseFilter
 from fconcepts.reference import (
     Xoshiro256,
     bonus_values,
@@ -51,12 +52,14 @@ REWARD_TOL = 1e-9  # a reward matches the source model's when within this (rewar
 
 
 class IdentState(NamedTuple):
-    """One run's identification state, the kernel's four arrays (updated in place)."""
+    """One run's identification state, the kernel's arrays (updated in place)."""
 
     rsum: np.ndarray  # (n_ids, m) reward-signature: sum of rewards per (s, a)
     rsq: np.ndarray  # (n_ids, m) and of their squares
     belief: np.ndarray  # (n_ids, X) localisation: soft counts of each id's source states
     belief_tot: np.ndarray  # (n_ids,) filtered visits per id
+    belief_floor: np.ndarray = np.zeros(0)  # (n_ids,) the sparse filter: floor mass per id
+    smax: np.ndarray = np.zeros(0)  # (n_ids,) and the largest tracked soft count per id
 
 
 class Result(NamedTuple):
@@ -83,7 +86,8 @@ def start_state(identification, n_ids: int, m: int) -> IdentState:
     mode = IDENT_NONE if identification is None else identification.mode
     if mode == IDENT_LOCALISE:
         X = len(identification.prior)
-        return IdentState(e2, e2, np.zeros((n_ids, X)), np.zeros(n_ids))
+        extra = (np.zeros(n_ids), np.zeros(n_ids)) if identification.sparse else ()
+        return IdentState(e2, e2, np.zeros((n_ids, X)), np.zeros(n_ids), *extra)
     if mode == IDENT_SIGNATURE:
         return IdentState(np.zeros((n_ids, m)), np.zeros((n_ids, m)), e2, np.zeros(0))
     return IdentState(e2, e2, e2, np.zeros(0))
@@ -244,6 +248,7 @@ class Advisor:
         self.state, self.events = state, events
         self.localise = self.signature = self.sample = self.flat = False
         self.handover, self.H, self.n = "off", 0, 0  # no policy: nothing is advised
+        self.sf: SparseFilter | None = None
         if policy is not None:
             self._read(policy)
 
@@ -265,6 +270,9 @@ class Advisor:
         self.greedy = greedy_actions(self.ident.src_q) if self.gate > 0.0 else []
         self.fm = FilterModel.of(self.ident) if self.localise else None
         self.filt: list[float] = []
+        # the sparse filter (issue 14), where localisation asks for it (never for oracle-state)
+        self.sf = SparseFilter(self.ident, self.state, self.events) if (
+            self.localise and self.ident.sparse and self.ident.truth is None) else None
         # oracle-state (known mapping): the belief is the point mass on the true source state
         truth = None if self.ident is None else self.ident.truth
         self.truth = None if truth is None else [int(x) for x in truth]
@@ -301,7 +309,10 @@ class Advisor:
         if self.localise:
             if u is not None:
                 self.events["sampled"] += 1
-                return [float(v) for v in self.ident.src_q[posterior_draw(self.filt, u)]]
+                x = self.sf.draw(u) if self.sf is not None else posterior_draw(self.filt, u)
+                return [float(v) for v in self.ident.src_q[x]]
+            if self.sf is not None:
+                return self.sf.values()
             return posterior_mean(self.filt, self.ident.src_q)
         if self.signature and M > 0:
             self.events["signature"] += 1
@@ -321,7 +332,9 @@ class Advisor:
             self.events["fade-declined"] += 1
             return False
         m = self.av.shape[1]
-        if self.gate > 0.0 and not confidence(self.filt, self.greedy, m) >= self.gate:
+        conf = (lambda: self.sf.confidence(self.greedy)) if self.sf is not None else (
+            lambda: confidence(self.filt, self.greedy, m))
+        if self.gate > 0.0 and not conf() >= self.gate:
             self.events["gate-declined"] += 1
             return False
         return True
@@ -370,7 +383,9 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
     for _ in range(n_episodes):
         s_w = reset(start, rng)
         s = int(percept[s_w])
-        if adv.localise:
+        if adv.sf is not None:
+            adv.sf.start(s)
+        elif adv.localise:
             adv.filt = adv.believe(s_w) if adv.truth is not None else \
                 filter_start(s, adv.fm, state, events)
         ret, steps, advised, good, cut = 0.0, 0, 0, 0, True
@@ -405,7 +420,9 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
                 state.rsq[s, a] += r * r
             if adv.handover != "off" and M < adv.n and n == adv.n:  # the advice of s ends
                 adv.hand_over(s, s_w, Q, U, C)
-            if adv.localise and not done:
+            if adv.sf is not None and not done:
+                adv.sf.step(a, r, s2)
+            elif adv.localise and not done:
                 adv.filt = adv.believe(s2_w) if adv.truth is not None else \
                     filter_step(adv.filt, a, r, s2, adv.fm, state, events)
             ret += r

@@ -18,6 +18,7 @@ from fconcepts._kernels.identification import (
     belief_values,
     signature_concept,
 )
+from fconcepts._kernels.sparse_filter import sparse_sample, sparse_values
 
 # Advice.level_mode: which hierarchy level advises a state visited M < H times
 LEVEL_PAPER = 0  # level H - M (SPEC 7 step 3)
@@ -267,6 +268,12 @@ def advice_row(s, s_w, M, tables, advice, ident, state, scratch, u):
 
     ``s_w`` is read only by the diagnostic ``QUERY_GIVEN``.
     """
+    if ident.mode == IDENT_LOCALISE and ident.sparse and ident.truth.shape[0] == 0:
+        if u >= 0.0:
+            sparse_sample(scratch.sb, ident, scratch.adv, u)
+        else:
+            sparse_values(scratch.sb, ident, scratch.adv)
+        return -1
     if ident.mode == IDENT_LOCALISE:
         if u >= 0.0:
             belief_sample(scratch.filt, ident.src_q, scratch.adv, u)

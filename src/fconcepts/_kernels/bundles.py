@@ -40,6 +40,8 @@ import numpy as np
 from fconcepts._kernels.advice import HANDOVER_OFF, LEVEL_PAPER, QUERY_OWN
 from fconcepts._kernels.identification import IDENT_NONE
 
+_E1, _I0 = np.zeros(0), np.zeros(0, np.int64)  # the empty defaults of options that are off
+
 
 class World(NamedTuple):
     """A world the kernels step through :mod:`fconcepts._kernels.world`.
@@ -158,6 +160,18 @@ class IdentInputs(NamedTuple):
     # oracle-state (known mapping, a diagnostic; the evidence issue): the source's id of every
     # world state, so that the belief is the true state's point mass; empty: the filter
     truth: np.ndarray  # (S_w,) int64
+    # the sparse filter (issue 14; fconcepts._kernels.sparse_filter), off by default: its
+    # rules (pruning share, expansion share) and what the floor needs of the prior, in closed
+    # form: the likelihood of each (reward class, action) under the prior, the prior's mean
+    # source values, its mass per source greedy action, its cumulative weights, its support
+    sparse: bool = False
+    sp_prune: float = 0.0
+    sp_expand: float = 1.0
+    floor_like: np.ndarray = _E1  # (n_rewards * m,) L(c, a) at c * m + a
+    prior_q: np.ndarray = _E1  # (m,)
+    prior_best: np.ndarray = _E1  # (m,)
+    prior_cdf: np.ndarray = _E1  # (X,)
+    prior_sup: np.ndarray = _I0  # int64 source states with prior > 0
 
 
 class IdentState(NamedTuple):
@@ -168,6 +182,27 @@ class IdentState(NamedTuple):
     rsq: np.ndarray  # (n_ids, m) and of squared rewards
     belief: np.ndarray  # (n_ids, X) localisation: soft counts of the emission estimate
     belief_tot: np.ndarray  # (n_ids,) filtered visits per id
+    # the sparse filter: belief holds the tracked part's soft counts, these the floor's
+    belief_floor: np.ndarray = _E1  # (n_ids,) floor mass counted per id
+    smax: np.ndarray = _E1  # (n_ids,) the largest tracked soft count per id
+
+
+class SparseBelief(NamedTuple):
+    """The sparse filter's belief (:mod:`fconcepts._kernels.sparse_filter`): tracked source
+    states ``x[:n[0]]`` with masses ``w``, ``mark[x]`` their place in the list (-1: not on
+    it), the floor's mass ``lam[0]``; ``nx, nw, nmark`` the same for a prediction."""
+
+    x: np.ndarray  # (X,) int64
+    w: np.ndarray  # (X,)
+    mark: np.ndarray  # (X,) int64, -1 outside the list
+    nx: np.ndarray  # (X,) int64
+    nw: np.ndarray  # (X,)
+    nmark: np.ndarray  # (X,) int64
+    n: np.ndarray  # (1,) int64
+    lam: np.ndarray  # (1,)
+
+
+_NO_SB = SparseBelief(_I0, _E1, _I0, _I0, _E1, _I0, np.zeros(1, np.int64), np.zeros(1))
 
 
 class Reuse(NamedTuple):
@@ -203,6 +238,15 @@ class Scratch(NamedTuple):
     adv: np.ndarray  # (m,) the values localisation advises
     filt: np.ndarray  # (X,) localisation: the filter of the current state
     pred: np.ndarray  # (X,) and its prediction of the next
+    sb: SparseBelief = _NO_SB  # the sparse filter's belief (empty: off)
+
+
+def sparse_belief(n_x: int) -> SparseBelief:
+    """An empty sparse belief over ``n_x`` source states (plain Python; the kernel makes its
+    own)."""
+    i, f = np.full(n_x, -1, np.int64), np.zeros(n_x)
+    return SparseBelief(i.copy(), f.copy(), i.copy(), i.copy(), f.copy(), i.copy(),
+                        np.zeros(1, np.int64), np.zeros(1))
 
 
 def no_advice(n_actions: int) -> Advice:

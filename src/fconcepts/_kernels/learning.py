@@ -20,7 +20,7 @@ from fconcepts._kernels.advice import (
     hand_over,
     own_concept,
 )
-from fconcepts._kernels.bundles import Scratch
+from fconcepts._kernels.bundles import Scratch, SparseBelief
 from fconcepts._kernels.identification import (
     IDENT_LOCALISE,
     IDENT_NONE,
@@ -33,6 +33,14 @@ from fconcepts._kernels.identification import (
     point_belief,
 )
 from fconcepts._kernels.rng import uniform
+from fconcepts._kernels.sparse_filter import (
+    sparse_confidence,
+    sparse_sample,
+    sparse_model,
+    sparse_start,
+    sparse_step,
+    sparse_values,
+)
 from fconcepts._kernels.world import reset, sense, state_size, step
 
 
@@ -155,8 +163,15 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     gate = ident.gate if localise else 0.0
     src_best = _source_best(ident, gate, m)
     n_x = ident.prior.shape[0]
+    sparse = localise and ident.sparse and not oracle  # the sparse filter (issue 14)
+    n_sb = n_x if sparse else 0
+    sb = SparseBelief(np.full(n_sb, -1, np.int64), np.zeros(n_sb), np.full(n_sb, -1, np.int64),
+                      np.full(n_sb, -1, np.int64), np.zeros(n_sb), np.full(n_sb, -1, np.int64),
+                      np.zeros(1, np.int64), np.zeros(1))
+    sm = sparse_model(ident, state)
+    n_dense = 0 if sparse else n_x
     scratch = Scratch(np.empty(m), np.empty(m), np.empty(action_values.shape[0] + PAD),
-                      np.empty(m), np.empty(m), np.empty(n_x), np.empty(n_x))
+                      np.empty(m), np.empty(m), np.empty(n_dense), np.empty(n_dense), sb)
     point_q, point_w, buf, adv = scratch.point_q, scratch.point_w, scratch.buf, scratch.adv
     bonus = params.count_bonus
     bonus_vals = np.empty(m)  # count-bonus: Q(s) plus each action's bonus (this loop's only)
@@ -172,6 +187,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
         if localise:
             if oracle:
                 point_belief(filt, truth[s_w])
+            elif sparse:
+                sparse_start(s, sb, sm)
             else:
                 filter_start(s, ident, state, filt)
         ret = 0.0
@@ -192,7 +209,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
             if reuse_on and uniform(rng_state) < psi:
                 a = reuse_policy[s_w]  # pi-reuse: the past policy (known mapping)
             elif M < h_adv and (not fade or uniform(rng_state) * h_adv >= M) and (
-                    gate <= 0.0 or belief_confidence(filt, src_best, buf) >= gate):
+                    gate <= 0.0 or (sparse_confidence(sb, ident, src_best, buf) if sparse
+                                    else belief_confidence(filt, src_best, buf)) >= gate):
                 if lookup and own_query:  # the paper's lookup, on arrays: the hot path
                     level = 1 if flat else H - M
                     vals = action_values[own_concept(s, Q, U, level, level_offsets,
@@ -201,6 +219,12 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 elif lookup:  # oracle-query: the lookup with a given point
                     vals = action_values[advising_concept(s, s_w, M, tables, advice, point_q,
                                                           point_w, dist)]
+                elif sparse:
+                    if sample:
+                        sparse_sample(sb, ident, adv, uniform(rng_state))
+                    else:
+                        sparse_values(sb, ident, adv)
+                    vals = adv
                 elif localise:
                     if sample:
                         belief_sample(filt, src_q, adv, uniform(rng_state))
@@ -260,6 +284,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
             if localise and not done:
                 if oracle:
                     point_belief(filt, truth[s2_w])
+                elif sparse:
+                    sparse_step(a, r, s2, m, sb, sm)
                 else:
                     filter_step(filt, a, r, s2, m, ident, state, pred)
             ret += r

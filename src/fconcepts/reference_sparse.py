@@ -1,0 +1,170 @@
+"""The sparse localisation filter in plain Python (issue 14): what
+:mod:`fconcepts._kernels.sparse_filter` computes, written to be read, with the tracked part as
+a dict (its insertion order is the kernel's list order) and every sum in the kernel's order,
+so that the two agree bit for bit (``tests/test_sparse_filter.py``,
+``tests/test_reference_identification.py``).
+
+    b(x) = w(x) + lam * prior(x)
+
+The tracked part ``w`` goes through the source's model (outcomes of the reward's class), the
+floor ``lam`` stays prior-shaped (times the likelihood of the reward under the prior); the
+emission of id ``s`` uses the soft counts ``belief(s, x) + floor(s) prior(x)``; tracked states
+below the pruning share go to the floor, a floor above the expansion share is spread back
+onto the prior's support. See the kernel module's docstring for the derivation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from fconcepts._kernels.identification import REWARD_TOL
+
+
+class SparseFilter:
+    """One run's sparse filter over the source's states: ``start(s)`` at an episode's first
+    id, ``step(a, r, s2)`` after each non-final transition; ``values()``, ``draw(u)`` and
+    ``confidence(greedy)`` read the belief. ``state`` (an ``IdentState`` with the sparse
+    fields) holds the run's soft counts and is updated in place."""
+
+    def __init__(self, ident, state, events: Counter) -> None:
+        bundle = ident.kernel_bundle(ident.model.n_actions)
+        self.m = ident.model.n_actions
+        self.prior = [float(v) for v in bundle.prior]
+        self.sup = [int(x) for x in bundle.prior_sup]
+        self.rew = [float(v) for v in bundle.rew]
+        self.cls_off = [int(v) for v in bundle.cls_off]
+        self.cls_next = [int(v) for v in bundle.cls_next]
+        self.cls_p = [float(v) for v in bundle.cls_p]
+        self.floor_like = [float(v) for v in bundle.floor_like]
+        self.prior_q = [float(v) for v in bundle.prior_q]
+        self.prior_best = [float(v) for v in bundle.prior_best]
+        self.cdf = [float(v) for v in bundle.prior_cdf]
+        self.src_q = np.asarray(bundle.src_q, float)
+        self.eps, self.c0 = float(bundle.eps), float(bundle.c0)
+        self.prune, self.expand = float(bundle.sp_prune), float(bundle.sp_expand)
+        self.state, self.events = state, events
+        self.w: dict[int, float] = {}
+        self.lam = 0.0
+
+    # -- the filter -------------------------------------------------------------------------
+
+    def start(self, s: int) -> None:
+        """The belief at an episode's first id ``s``: all floor, times the emission of ``s``."""
+        self.w, self.lam = {}, 1.0
+        self._emit(s)
+
+    def step(self, a: int, r: float, s2: int) -> None:
+        """After action ``a``, reward ``r`` and the non-final next id ``s2``."""
+        c = -1
+        for k, v in enumerate(self.rew):
+            if abs(v - r) <= REWARD_TOL:
+                c = k
+        pred: dict[int, float] = {}
+        total, lam = 0.0, 0.0
+        if c >= 0:
+            X = len(self.prior)
+            for x, bx in self.w.items():
+                row = (c * self.m + a) * X + x
+                for o in range(self.cls_off[row], self.cls_off[row + 1]):
+                    x2 = self.cls_next[o]
+                    v = bx * self.cls_p[o]
+                    pred[x2] = pred.get(x2, 0.0) + v
+                    total += v
+            lam = self.lam * self.floor_like[c * self.m + a]
+        z = total + lam
+        if z > 0.0:
+            self.w = {x: (1.0 - self.eps) * v / z for x, v in pred.items()}
+            self.lam = (1.0 - self.eps) * lam / z + self.eps
+        else:
+            self.events["prior-fallback"] += 1
+            self.w, self.lam = {}, 1.0
+        self._emit(s2)
+
+    def _emit(self, s: int) -> None:
+        """Emission of ``s``, normalisation, expansion, pruning, and the counts of ``s``."""
+        st, prior, c0 = self.state, self.prior, self.c0
+        f = float(st.belief_floor[s])
+        base = 1.0 + f / c0
+        total = 0.0
+        for x in self.w:
+            cnt = float(st.belief[s, x])
+            if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0):
+                self.w[x] *= base + cnt / (c0 * prior[x])
+            total += self.w[x]
+        lam = self.lam
+        lost = lam * (1.0 + float(st.belief_tot[s]) / c0)
+        total += lost
+        if lam > 0.0 and lam * float(st.smax[s]) / c0 >= self.prune * total:
+            self.events["promoted"] += 1
+            cut = self.prune * total * c0 / lam
+            for x in range(len(prior)):
+                cnt = float(st.belief[s, x])
+                if cnt >= cut and prior[x] > 0.0:
+                    v = lam * cnt / c0
+                    self.w[x] = self.w.get(x, 0.0) + v
+                    lost -= v
+            lost = max(lost, 0.0)
+        if not (total > 0.0 and math.isfinite(total)):
+            self.events["emission-fallback"] += 1
+            self.w = {}
+            lost, total = 1.0, 1.0
+        self.w = {x: v / total for x, v in self.w.items()}
+        lam = lost / total
+        if lam > self.expand:
+            self.events["expanded"] += 1
+            for x in self.sup:
+                self.w[x] = self.w.get(x, 0.0) + lam * prior[x]
+            lam = 0.0
+        kept = {}
+        for x, v in self.w.items():
+            if v < self.prune:
+                lam += v
+            else:
+                kept[x] = v
+        self.w, self.lam = kept, lam
+        for x, v in self.w.items():
+            c = float(st.belief[s, x]) + v
+            st.belief[s, x] = c
+            if c > st.smax[s]:
+                st.smax[s] = c
+        st.belief_floor[s] = f + lam
+        st.belief_tot[s] += 1.0
+
+    # -- what the advice reads --------------------------------------------------------------
+
+    def values(self) -> list[float]:
+        """``v(a) = sum_x b(x) Q_src(x, a)``: the tracked terms, then the floor's."""
+        out = [0.0] * self.m
+        for x, bx in self.w.items():
+            for i in range(self.m):
+                out[i] += bx * float(self.src_q[x, i])
+        if self.lam > 0.0:
+            for i in range(self.m):
+                out[i] += self.lam * self.prior_q[i]
+        return out
+
+    def draw(self, u: float) -> int:
+        """The source state drawn by the uniform ``u``: the tracked states in order, then the
+        floor by the prior's cumulative weights."""
+        acc = 0.0
+        for x, bx in self.w.items():
+            acc += bx
+            if u < acc:
+                return x
+        if self.lam > 0.0 or not self.w:
+            t = (u - acc) / self.lam if self.lam > 0.0 else u
+            x = next((i for i, c in enumerate(self.cdf) if c > t), len(self.cdf) - 1)
+            while self.prior[x] <= 0.0 and x > 0:
+                x -= 1
+            return x
+        return list(self.w)[-1]
+
+    def confidence(self, greedy: list[int]) -> float:
+        """The gate's measure: the largest mass on one action being the source's greedy one."""
+        mass = [self.lam * v for v in self.prior_best]
+        for x, bx in self.w.items():
+            mass[greedy[x]] += bx
+        return max([0.0, *mass])
