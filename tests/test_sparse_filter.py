@@ -1,0 +1,248 @@
+"""The sparse localisation filter (issue 14, :mod:`fconcepts._kernels.sparse_filter`): a
+hand-worked example, the exactness of its emission's closed form, its invariants, the readers
+of its belief against the belief written out densely, and its input errors. The whole learning
+loop with it is checked bit for bit against the plain-Python reference in
+``tests/test_reference_identification.py``."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fconcepts import identification as ident
+from fconcepts._kernels import bundles as kb
+from fconcepts._kernels.sparse_filter import (
+    sparse_confidence,
+    sparse_model,
+    sparse_sample,
+    sparse_start,
+    sparse_step,
+    sparse_values,
+)
+from fconcepts.errors import InputError
+from fconcepts.reference_sparse import SparseFilter
+
+
+def _model(X, m, x, a, x2, r, count=None):
+    n = len(x)
+    return ident.SourceModel.from_log(np.array(x), np.array(a), np.array(x2), np.array(r, float),
+                                      np.ones(n) if count is None else np.array(count, float),
+                                      X, m)
+
+
+def _filter(loc, n_ids):
+    """The kernel's pieces for ``loc``: its bundle, a fresh run state, a belief, the model."""
+    m = loc.model.n_actions
+    ib = loc.kernel_bundle(m)
+    state = loc.start_state(n_ids, m)
+    sb = kb.sparse_belief(loc.n_source_states)
+    return ib, state, sb, sparse_model(ib, state)
+
+
+def _dense(sb, ib):
+    """The belief written out: ``w`` on its list, plus the floor times the prior."""
+    b = ib.prior * sb.lam[0]
+    b[sb.x[:sb.n[0]]] += sb.w[:sb.n[0]]
+    return b
+
+
+def _listed(sb):
+    return {int(x): float(w) for x, w in zip(sb.x[:sb.n[0]], sb.w[:sb.n[0]], strict=True)}
+
+
+# -- a two-state chain, by hand ---------------------------------------------------------------
+
+def test_two_state_chain_by_hand():
+    """States 0 -> 1 -> 0 (reward -1), uniform prior, eps 0.1, c0 2, pruning share 0.05.
+
+    Episode 1 starts in id 0, nothing counted: all floor, expanded onto the prior, w = (0.5,
+    0.5). The step to id 1: each state moves to the other, so the prediction lists 1 then 0,
+    each (1 - eps) 0.5 = 0.45, and the floor gets eps = 0.1; id 1 has no counts, so the
+    emission changes nothing. Its counts: 0.45 and 0.45, floor 0.1. The advice: 0.45 * 20 +
+    0.45 * 10 + 0.1 * 15 = 15.
+
+    Episode 2 starts in id 1: the floor's posterior mass is 1 + tot / c0 = 1.5, of which the
+    counts 0.45 / c0 = 0.225 each reach the pruning share (0.05 * 1.5) and are promoted;
+    normalised, 0.15 each and a floor of 0.7 > 0.5, so the floor is expanded: w = (0.5, 0.5),
+    the dense posterior prior * E with E = 1 + (0.45 + 0.1 * 0.5) / (2 * 0.5) = 1.5 for both.
+    """
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    loc = ident.localisation(model, np.array([[10.0], [20.0]]), eps=0.1, c0=2.0, sparse=True,
+                             prune=0.1, expand=0.5)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert ib.sp_prune == pytest.approx(0.05)  # 0.1 times the uniform share 1 / 2
+    assert list(ib.floor_like) == [1.0]
+    sparse_start(0, sb, sm)
+    assert _listed(sb) == {0: 0.5, 1: 0.5} and sb.lam[0] == 0.0
+    np.testing.assert_array_equal(state.belief[0], [0.5, 0.5])
+    sparse_step(0, -1.0, 1, 1, sb, sm)
+    assert list(sb.x[:2]) == [1, 0]
+    assert _listed(sb) == pytest.approx({1: 0.45, 0: 0.45}) and sb.lam[0] == pytest.approx(0.1)
+    np.testing.assert_allclose(state.belief[1], [0.45, 0.45])
+    assert state.belief_floor[1] == pytest.approx(0.1) and state.belief_tot[1] == 1.0
+    out = np.zeros(1)
+    sparse_values(sb, ib, out)
+    assert out[0] == pytest.approx(15.0)
+    sparse_start(1, sb, sm)
+    assert _listed(sb) == pytest.approx({0: 0.5, 1: 0.5}) and sb.lam[0] == 0.0
+
+    ref = SparseFilter(loc, loc.start_state(2, 1), Counter())  # the reference, alike
+    ref.start(0)
+    ref.step(0, -1.0, 1)
+    assert list(ref.w) == [1, 0] and ref.w == pytest.approx({1: 0.45, 0: 0.45})
+    assert ref.values() == pytest.approx([15.0])
+    ref.start(1)
+    assert ref.events["promoted"] == 1 and ref.events["expanded"] == 2
+
+
+# -- random small models --------------------------------------------------------------------
+
+@st.composite
+def models(draw):
+    X = draw(st.integers(2, 6))
+    m = draw(st.integers(1, 3))
+    rows = []
+    for x in range(X):
+        for a in range(m):
+            for _ in range(draw(st.integers(1, 3))):
+                rows.append((x, a, draw(st.integers(-1, X - 1)), draw(st.sampled_from([-1.0, -5.0])),
+                             draw(st.integers(1, 4))))
+    x, a, x2, r, c = (list(v) for v in zip(*rows, strict=True))
+    return _model(X, m, x, a, x2, r, c)
+
+
+def _random_counts(rng, state, X, n_ids):
+    state.belief[:] = rng.random((n_ids, X)) * rng.integers(0, 2, (n_ids, X)) * 5
+    state.belief_floor[:] = rng.random(n_ids) * 3
+    state.belief_tot[:] = state.belief_floor + state.belief.sum(axis=1)
+    state.smax[:] = state.belief.max(axis=1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(models(), st.integers(0, 2**32 - 1), st.floats(0.3, 30.0))
+def test_the_emission_is_exact_without_pruning(model, seed, c0):
+    """With no pruning, the emission's closed form is the dense filter's: the belief written
+    out after the emission of id s is ``b * E(., s)`` normalised, ``E = 1 + counts / (c0
+    prior)`` with the soft counts written out, ``belief(s) + floor(s) prior``; and those
+    counts grow by the belief."""
+    rng = np.random.default_rng(seed)
+    X, m = model.n_states, model.n_actions
+    src_q = rng.normal(size=(X, m))
+    loc = ident.localisation(model, src_q, eps=0.05, c0=c0, sparse=True, prune=0.0,
+                             expand=0.999)
+    n_ids = 3
+    ib, state, sb, sm = _filter(loc, n_ids)
+    _random_counts(rng, state, X, n_ids)
+    s = int(rng.integers(n_ids))
+    counts = state.belief[s] + state.belief_floor[s] * ib.prior
+    sparse_start(s, sb, sm)  # from the prior: the dense posterior prior * E
+    prior = ib.prior
+    E = np.where((prior > 0) & (counts > 0), 1 + counts / (c0 * np.where(prior > 0, prior, 1)), 1)
+    want = prior * E / (prior * E).sum()
+    np.testing.assert_allclose(_dense(sb, ib), want, rtol=1e-9, atol=1e-12)
+    after = state.belief[s] + state.belief_floor[s] * ib.prior
+    np.testing.assert_allclose(after, counts + want, rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(models(), st.integers(0, 2**32 - 1), st.floats(0.0, 0.45))
+def test_invariants_along_random_steps(model, seed, prune):
+    """After every step: mass one, no listed state below the pruning share, each listed once
+    and marked at its place, nothing else marked; the kernel equals the reference bit for bit."""
+    rng = np.random.default_rng(seed)
+    X, m = model.n_states, model.n_actions
+    loc = ident.localisation(model, rng.normal(size=(X, m)), eps=0.1, c0=5.0, sparse=True,
+                             prune=prune, expand=0.5)
+    n_ids = 4
+    ib, state, sb, sm = _filter(loc, n_ids)
+    ref = SparseFilter(loc, loc.start_state(n_ids, m), Counter())
+    s = int(rng.integers(n_ids))
+    sparse_start(s, sb, sm)
+    ref.start(s)
+    for _ in range(25):
+        if rng.random() < 0.15:
+            s = int(rng.integers(n_ids))
+            sparse_start(s, sb, sm)
+            ref.start(s)
+        else:
+            a, r, s = int(rng.integers(m)), float(rng.choice([-1.0, -5.0, 7.0])), \
+                int(rng.integers(n_ids))
+            sparse_step(a, r, s, m, sb, sm)
+            ref.step(a, r, s)
+        n = sb.n[0]
+        assert sb.w[:n].sum() + sb.lam[0] == pytest.approx(1.0, abs=1e-9)
+        assert np.all(sb.w[:n] >= ib.sp_prune) and sb.lam[0] >= 0.0
+        assert len(set(sb.x[:n])) == n
+        assert np.all(sb.mark[sb.x[:n]] == np.arange(n))
+        assert np.count_nonzero(sb.mark >= 0) == n and np.all(sb.nmark == -1)
+        assert list(sb.x[:n]) == list(ref.w) and list(sb.w[:n]) == list(ref.w.values())
+        assert sb.lam[0] == ref.lam
+    for got, want in zip(state, ref.state, strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+@settings(max_examples=40, deadline=None)
+@given(models(), st.integers(0, 2**32 - 1))
+def test_the_readers_read_the_belief_written_out(model, seed):
+    """The advice (posterior mean of the source's values), the gate's confidence and the
+    posterior draw, each in closed form over the list and the floor, against the belief
+    written out densely."""
+    rng = np.random.default_rng(seed)
+    X, m = model.n_states, model.n_actions
+    src_q = rng.normal(size=(X, m))
+    loc = ident.localisation(model, src_q, eps=0.2, c0=3.0, sparse=True, prune=0.05)
+    ib, state, sb, sm = _filter(loc, 2)
+    sparse_start(0, sb, sm)
+    sparse_step(0, -1.0, 1, m, sb, sm)
+    b = _dense(sb, ib)
+    out = np.zeros(m)
+    sparse_values(sb, ib, out)
+    np.testing.assert_allclose(out, b @ src_q, rtol=1e-9, atol=1e-12)
+    greedy = np.argmax(src_q, axis=1)
+    conf = sparse_confidence(sb, ib, greedy, np.zeros(m))
+    assert conf == pytest.approx(np.bincount(greedy, weights=b, minlength=m).max())
+    n_u = 4000  # the draw by evenly spaced u: each state's share of them is its mass
+    keys = [tuple(q) for q in src_q]  # a state is known by its values (ties pooled)
+    drawn = Counter()
+    for u in (np.arange(n_u) + 0.5) / n_u:
+        sparse_sample(sb, ib, out, u)
+        drawn[tuple(out)] += 1.0 / n_u
+    for key in set(keys):
+        mass = sum(b[i] for i, k in enumerate(keys) if k == key)
+        assert drawn[key] == pytest.approx(mass, abs=2.0 * X / n_u)
+
+
+def test_a_pinned_state_is_tracked_alone():
+    """The filter's point: once an id's counts pin its source state, the belief holds that
+    state alone, whatever the number of source states (a 50-state cycle; 200 visits are
+    pinning evidence for c0 = 10, not for the default c0 = 1000, where the belief stays
+    broad as the dense filter's does)."""
+    X = 50
+    model = _model(X, 1, list(range(X)), [0] * X, [(x + 1) % X for x in range(X)], [-1.0] * X)
+    loc = ident.localisation(model, np.arange(X, dtype=float)[:, None], c0=10.0, sparse=True)
+    ib, state, sb, sm = _filter(loc, X)
+    for x in range(X):  # id x has been seen 200 times in state x
+        state.belief[x, x] = 200.0
+        state.belief_tot[x] = 200.0
+        state.smax[x] = 200.0
+    sparse_start(3, sb, sm)
+    assert sb.n[0] == 1 and sb.x[0] == 3
+    for t in range(4, 30):
+        sparse_step(0, -1.0, t % X, 1, sb, sm)
+        assert sb.n[0] == 1 and sb.x[0] == t % X and sb.w[0] > 0.95
+
+
+def test_bad_options_are_refused():
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    q = np.zeros((2, 1))
+    with pytest.raises(InputError, match="kappa = 1"):
+        ident.localisation(model, q, kappa=0.5, sparse=True)
+    with pytest.raises(InputError, match="prune < expand"):
+        ident.localisation(model, q, sparse=True, prune=0.6, expand=0.5)
+    many = _model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])
+    with pytest.raises(InputError, match="distinct rewards"):
+        ident.localisation(many, np.zeros((1, 1)), sparse=True)
