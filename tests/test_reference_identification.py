@@ -166,6 +166,9 @@ EXTRAS = {
     "localisation-sparse no pruning, gate": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_loc(c, sparse=True, prune=0.0, expand=0.9, gate=0.9))),
         {"gate-declined", "expanded"}),
+    "localisation-commit seed, fade": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, commit=True, c0=3.0), fade=True,
+        handover="seed")), {"committed", "redrawn", "handover", "fade-declined"}),
     "hierarchy fade seed": (lambda c: _run(TransferPolicy(c.hierarchy, fade=True,
                                                           handover="seed")),
                             {"fade-declined", "handover"}),
@@ -189,6 +192,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "localisation-explore": {"handover"}, "scaled-handover": {"handover"},
     "oracle-state": {"oracle_state"}, "oracle-state-short": {"oracle_state"},
     "count-bonus": {"bonus"}, "localisation-sparse": {"expanded"},
+    "localisation-commit": {"committed", "redrawn"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

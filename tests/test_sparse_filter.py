@@ -109,8 +109,8 @@ def models(draw):
     for x in range(X):
         for a in range(m):
             for _ in range(draw(st.integers(1, 3))):
-                rows.append((x, a, draw(st.integers(-1, X - 1)), draw(st.sampled_from([-1.0, -5.0])),
-                             draw(st.integers(1, 4))))
+                rows.append((x, a, draw(st.integers(-1, X - 1)),
+                             draw(st.sampled_from([-1.0, -5.0])), draw(st.integers(1, 4))))
     x, a, x2, r, c = (list(v) for v in zip(*rows, strict=True))
     return _model(X, m, x, a, x2, r, c)
 

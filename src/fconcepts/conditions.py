@@ -350,15 +350,16 @@ def _reward_signature(ctx, seed, handover="off"):
 
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
-                  gate=0.0, true_state=False, sparse=False):
-    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}"
+                  gate=0.0, true_state=False, sparse=False, commit=False):
+    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}"
     pr = ctx.params
 
     def make():
         loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
                                  c0=pr.localisation_c0, kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
-                                 prune=pr.localisation_prune, expand=pr.localisation_expand)
+                                 prune=pr.localisation_prune, expand=pr.localisation_expand,
+                                 commit=commit)
         # oracle-state: the same advice with the true source state (known mapping)
         return ident.oracle_state(loc, ctx.source_percept) if true_state else loc
 
@@ -402,9 +403,13 @@ IDENTIFICATION = (
               "source state drawn from the posterior at each advised step (Thompson sampling)",
               False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
     Condition("localisation-sparse", "localisation with the sparse filter: the posterior kept "
-              "on its support (a state below a tenth of the uniform share pruned), the prior floor in "
-              "closed form (another filter: docs/identification.md, round 3)", False,
+              "on its support (a state below a tenth of the uniform share pruned), the prior "
+              "floor in closed form (another filter: docs/identification.md, round 3)", False,
               lambda ctx, seed: _localisation(ctx, seed, sparse=True)),
+    Condition("localisation-commit", "localisation-sparse advising with a committed "
+              "hypothesis: one source state drawn from the posterior, carried through the "
+              "source's model, drawn again once the filter rules it out", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),

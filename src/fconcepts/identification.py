@@ -197,6 +197,7 @@ class Identification:
     sparse: bool = False  # localisation: the sparse filter (fconcepts._kernels.sparse_filter)
     sp_prune: float = 0.1  # times the uniform share 1 / |prior's support|
     sp_expand: float = 0.5
+    commit: bool = False  # sparse filter: advise with a committed hypothesis
 
     def kernel_bundle(self, n_actions: int) -> kb.IdentInputs:
         """The kernel's :class:`~fconcepts._kernels.bundles.IdentInputs`: the mode, every
@@ -237,7 +238,8 @@ class Identification:
         share = float(self.sp_prune) / max(int(np.count_nonzero(self.prior)), 1)
         return (True, share, float(self.sp_expand),
                 np.ascontiguousarray(floor_like), np.ascontiguousarray(self.prior @ self.src_q),
-                prior_best, np.cumsum(self.prior), np.flatnonzero(self.prior > 0.0))
+                prior_best, np.cumsum(self.prior), np.flatnonzero(self.prior > 0.0),
+                bool(self.commit))
 
     def start_state(self, n_ids: int, n_actions: int) -> kb.IdentState:
         """A fresh identification state for one target run with ``n_ids`` ids: zero reward
@@ -270,7 +272,8 @@ def signature_identification(hierarchy, model: SourceModel, level: int = 1,
 def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                  c0: float = 1000.0, kappa: float = 1.0, sample: bool = False,
                  prior: np.ndarray | None = None, gate: float = 0.0, sparse: bool = False,
-                 prune: float = 0.1, expand: float = 0.5) -> Identification:
+                 prune: float = 0.1, expand: float = 0.5,
+                 commit: bool = False) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
@@ -285,8 +288,15 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     closed form; another filter, so other numbers), pruning a tracked state whose mass falls
     below ``prune`` times the uniform share (1 / the number of states the prior covers) and
     expanding the floor when it holds more than ``expand`` of the mass; it needs ``kappa =
-    1`` and a model with at most ``MAX_REWARD_CLASSES`` distinct rewards."""
+    1`` and a model with at most ``MAX_REWARD_CLASSES`` distinct rewards. ``commit`` (sparse
+    filter only): advise with the values of one source state drawn from the posterior at an
+    episode's start and carried through the model with each step (the successor the filter
+    believes most), drawn again when the filter has ruled all its successors out (posterior
+    sampling per hypothesis, not per step)."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
+    require(sparse or not commit, "committed hypotheses need the sparse filter (sparse=True)")
+    require(not (commit and sample), "committed hypotheses and per-step posterior sampling "
+            "exclude each other: choose one")
     if sparse:
         require(kappa == 1.0, f"the sparse filter needs kappa = 1 (its floor's closed form), "
                 f"got kappa = {kappa}; use the dense filter for another kappa")
@@ -312,7 +322,7 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
                           model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
                           gate=float(gate), sparse=bool(sparse), sp_prune=float(prune),
-                          sp_expand=float(expand))
+                          sp_expand=float(expand), commit=bool(commit))
 
 
 def oracle_state(base: Identification, source_percept: np.ndarray) -> Identification:

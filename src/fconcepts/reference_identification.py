@@ -35,7 +35,6 @@ from typing import NamedTuple
 import numpy as np
 
 from fconcepts._kernels.identification import IDENT_LOCALISE, IDENT_NONE, IDENT_SIGNATURE
-from fconcepts.reference_sparse import SparseFilter
 from fconcepts.reference import (
     Xoshiro256,
     bonus_values,
@@ -47,6 +46,7 @@ from fconcepts.reference import (
     temperature,
     total,
 )
+from fconcepts.reference_sparse import SparseFilter
 
 REWARD_TOL = 1e-9  # a reward matches the source model's when within this (rewards are discrete)
 
@@ -249,6 +249,7 @@ class Advisor:
         self.localise = self.signature = self.sample = self.flat = False
         self.handover, self.H, self.n = "off", 0, 0  # no policy: nothing is advised
         self.sf: SparseFilter | None = None
+        self.commit, self.h = False, -1  # committed hypotheses: the source state acted on
         if policy is not None:
             self._read(policy)
 
@@ -273,6 +274,7 @@ class Advisor:
         # the sparse filter (issue 14), where localisation asks for it (never for oracle-state)
         self.sf = SparseFilter(self.ident, self.state, self.events) if (
             self.localise and self.ident.sparse and self.ident.truth is None) else None
+        self.commit = self.sf is not None and self.ident.commit
         # oracle-state (known mapping): the belief is the point mass on the true source state
         truth = None if self.ident is None else self.ident.truth
         self.truth = None if truth is None else [int(x) for x in truth]
@@ -302,10 +304,15 @@ class Advisor:
         return nearest([float(x) / norm for x in Q[s]], [float(x) / norm for x in U[s]], rows,
                        self.cq, self.cu)
 
-    def values(self, s: int, s_w: int, M: int, Q, U, C, u: float | None = None) -> list[float]:
-        """The values the advice of ``s`` acts on: the posterior mean of the source's values
-        (or, given the uniform ``u`` of posterior sampling, one drawn source state's), the
-        concept of the signature (once an action was tried), else the paper's lookup's."""
+    def values(self, s: int, s_w: int, M: int, Q, U, C, u: float | None = None,
+               handover: bool = False) -> list[float]:
+        """The values the advice of ``s`` acts on: the committed hypothesis's source values
+        (but for a hand-over), the posterior mean of the source's values (or, given the
+        uniform ``u`` of posterior sampling, one drawn source state's), the concept of the
+        signature (once an action was tried), else the paper's lookup's."""
+        if self.commit and not handover:
+            self.events["committed"] += 1
+            return [float(v) for v in self.ident.src_q[self.h]]
         if self.localise:
             if u is not None:
                 self.events["sampled"] += 1
@@ -351,7 +358,7 @@ class Advisor:
             for i in untried:
                 Q[s, i] = best
             return
-        vals = self.values(s, s_w, self.H - 1, Q, U, C)
+        vals = self.values(s, s_w, self.H - 1, Q, U, C, handover=True)
         for i in (range(m) if self.handover == "seed" else untried):
             Q[s, i] = vals[i]
 
@@ -385,6 +392,8 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
         s = int(percept[s_w])
         if adv.sf is not None:
             adv.sf.start(s)
+            if adv.commit:
+                adv.h = adv.sf.draw(rng.uniform())
         elif adv.localise:
             adv.filt = adv.believe(s_w) if adv.truth is not None else \
                 filter_start(s, adv.fm, state, events)
@@ -422,6 +431,11 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
                 adv.hand_over(s, s_w, Q, U, C)
             if adv.sf is not None and not done:
                 adv.sf.step(a, r, s2)
+                if adv.commit:
+                    adv.h = adv.sf.follow(adv.h, a, r)
+                    if adv.h < 0:
+                        events["redrawn"] += 1
+                        adv.h = adv.sf.draw(rng.uniform())
             elif adv.localise and not done:
                 adv.filt = adv.believe(s2_w) if adv.truth is not None else \
                     filter_step(adv.filt, a, r, s2, adv.fm, state, events)

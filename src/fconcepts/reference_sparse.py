@@ -162,6 +162,24 @@ class SparseFilter:
             return x
         return list(self.w)[-1]
 
+    def follow(self, h: int, a: int, r: float) -> int:
+        """The committed hypothesis ``h`` after action ``a`` and reward ``r``: its successor
+        in the model (outcomes of the reward's class) that the filter believes most, the
+        first of equal ones; -1 if none is tracked."""
+        c = -1
+        for k, v in enumerate(self.rew):
+            if abs(v - r) <= REWARD_TOL:
+                c = k
+        if c < 0 or h < 0:
+            return -1
+        row = (c * self.m + a) * len(self.prior) + h
+        best, best_w = -1, 0.0
+        for o in range(self.cls_off[row], self.cls_off[row + 1]):
+            x2 = self.cls_next[o]
+            if x2 in self.w and self.w[x2] > best_w:
+                best, best_w = x2, self.w[x2]
+        return best
+
     def confidence(self, greedy: list[int]) -> float:
         """The gate's measure: the largest mass on one action being the source's greedy one."""
         mass = [self.lam * v for v in self.prior_best]

@@ -172,6 +172,9 @@ class IdentInputs(NamedTuple):
     prior_best: np.ndarray = _E1  # (m,)
     prior_cdf: np.ndarray = _E1  # (X,)
     prior_sup: np.ndarray = _I0  # int64 source states with prior > 0
+    # committed hypotheses (sparse filter only): advise with one source state drawn from the
+    # posterior and carried through the model until the filter rules it out
+    commit: bool = False
 
 
 class IdentState(NamedTuple):

@@ -34,9 +34,12 @@ from fconcepts._kernels.identification import (
 )
 from fconcepts._kernels.rng import uniform
 from fconcepts._kernels.sparse_filter import (
+    sparse_commit_values,
     sparse_confidence,
-    sparse_sample,
+    sparse_follow,
     sparse_model,
+    sparse_pick,
+    sparse_sample,
     sparse_start,
     sparse_step,
     sparse_values,
@@ -169,6 +172,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                       np.full(n_sb, -1, np.int64), np.zeros(n_sb), np.full(n_sb, -1, np.int64),
                       np.zeros(1, np.int64), np.zeros(1))
     sm = sparse_model(ident, state)
+    commit = sparse and ident.commit
+    h = -1  # the committed hypothesis (a source state)
     n_dense = 0 if sparse else n_x
     scratch = Scratch(np.empty(m), np.empty(m), np.empty(action_values.shape[0] + PAD),
                       np.empty(m), np.empty(m), np.empty(n_dense), np.empty(n_dense), sb)
@@ -189,6 +194,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 point_belief(filt, truth[s_w])
             elif sparse:
                 sparse_start(s, sb, sm)
+                if commit:
+                    h = sparse_pick(sb, ident, uniform(rng_state))
             else:
                 filter_start(s, ident, state, filt)
         ret = 0.0
@@ -219,6 +226,9 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 elif lookup:  # oracle-query: the lookup with a given point
                     vals = action_values[advising_concept(s, s_w, M, tables, advice, point_q,
                                                           point_w, dist)]
+                elif commit:
+                    sparse_commit_values(h, ident, adv)
+                    vals = adv
                 elif sparse:
                     if sample:
                         sparse_sample(sb, ident, adv, uniform(rng_state))
@@ -286,6 +296,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                     point_belief(filt, truth[s2_w])
                 elif sparse:
                     sparse_step(a, r, s2, m, sb, sm)
+                    if commit:
+                        h = sparse_follow(h, a, r, m, sb, sm)
+                        if h < 0:
+                            h = sparse_pick(sb, ident, uniform(rng_state))
                 else:
                     filter_step(filt, a, r, s2, m, ident, state, pred)
             ret += r

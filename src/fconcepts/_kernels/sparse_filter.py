@@ -22,8 +22,9 @@ plus a *floor* of mass ``lam`` shaped like the prior:
   the tracked list (re-finding a lost track from what the id taught) wherever it reaches the
   pruning share, its remainder staying in the floor (the floor's mass is ``lam (1 + tot(s) /
   c0)`` in all).
-- **Pruning**: a tracked state below ``ident.sp_prune`` of the posterior's mass (0.1 / |prior support| by default) moves to the
-  floor; **expansion**: when the floor holds more than ``ident.sp_expand`` of it (the track is
+- **Pruning**: a tracked state below ``ident.sp_prune`` of the posterior's mass (by default
+  0.1 / the prior's support size: a tenth of the uniform share) moves to the floor;
+  **expansion**: when the floor holds more than ``ident.sp_expand`` of it (the track is
   lost, or an episode starts), the floor is spread back onto the prior's support as tracked
   mass, so that the model tracks it again.
 - **Recording**: ``belief(s, x) += w(x)``, ``floor(s) += lam``, ``tot(s) += 1``, as the dense
@@ -289,24 +290,58 @@ def _prior_draw(ident, t):
 
 
 @nb.njit(cache=True, _nrt=False)
-def sparse_sample(sb, ident, out, u):
-    """``out = src_q[x]`` for the source state drawn from ``b`` by the uniform ``u``: the
-    tracked states in list order, then the floor, drawn from the prior's cumulative weights
-    (``ident.prior_cdf``) by the rest of ``u``."""
+def sparse_pick(sb, ident, u):
+    """The source state drawn from ``b`` by the uniform ``u``: the tracked states in list
+    order, then the floor, drawn from the prior's cumulative weights (``ident.prior_cdf``) by
+    the rest of ``u``."""
     n = sb.n[0]
-    x = -1
     acc = 0.0
     for j in range(n):
         acc += sb.w[j]
         if u < acc:
-            x = sb.x[j]
-            break
-    if x < 0:
-        lam = sb.lam[0]
-        if lam > 0.0 or n == 0:
-            x = _prior_draw(ident, (u - acc) / lam if lam > 0.0 else u)
-        else:  # rounding left u beyond the total: the last tracked state
-            x = sb.x[n - 1]
+            return sb.x[j]
+    lam = sb.lam[0]
+    if lam > 0.0 or n == 0:
+        return _prior_draw(ident, (u - acc) / lam if lam > 0.0 else u)
+    return sb.x[n - 1]  # rounding left u beyond the total: the last tracked state
+
+
+@nb.njit(cache=True, _nrt=False)
+def sparse_sample(sb, ident, out, u):
+    """``out = src_q[x]`` for the source state ``x`` drawn from ``b`` by the uniform ``u``
+    (:func:`sparse_pick`)."""
+    x = sparse_pick(sb, ident, u)
     src_q = ident.src_q
     for i in range(out.shape[0]):
         out[i] = src_q[x, i]
+
+
+@nb.njit(cache=True, _nrt=False)
+def sparse_follow(h, a, r, m, sb, sm):
+    """A committed hypothesis carried through a step: among the successors of source state
+    ``h`` under action ``a`` with reward ``r`` in the source's model, the one the filter now
+    believes most (the first of equal ones, in the model's order); -1 when the filter has
+    ruled every one of them out (none is tracked: pruned or never predicted), or ``h`` is
+    the floor's draw of a state the model gives no such successor."""
+    rew = sm.rew
+    c = -1
+    for k in range(rew.shape[0]):
+        if abs(rew[k] - r) <= REWARD_TOL:
+            c = k
+    if c < 0 or h < 0:
+        return -1
+    off, nxt = sm.cls_off, sm.cls_next
+    row = (c * m + a) * sm.prior.shape[0] + h
+    best, best_w = -1, 0.0
+    for o in range(off[row], off[row + 1]):
+        j = sb.mark[nxt[o]]
+        if j >= 0 and sb.w[j] > best_w:
+            best, best_w = nxt[o], sb.w[j]
+    return best
+
+
+@nb.njit(cache=True, _nrt=False)
+def sparse_commit_values(h, ident, out):
+    """``out = src_q[h]``: the values of the committed hypothesis."""
+    for i in range(out.shape[0]):
+        out[i] = ident.src_q[h, i]
