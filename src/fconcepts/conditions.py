@@ -54,6 +54,9 @@ class ConditionParams:
     localisation_expand : float
         localisation-sparse: a floor holding more than this share is spread back onto the
         prior's support as tracked mass.
+    commit_c0 : float
+        localisation-commit: the emission's pseudo-count (chosen on development root seed 0
+        among 300, 1000, 3000, 1e4, 1e5 and 1e6; docs/identification.md, round 3).
     short_advice : int
         localisation-short: advise while a state's most-tried action has fewer visits than
         this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
@@ -77,6 +80,7 @@ class ConditionParams:
     localisation_c0: float = _default(ident.localisation, "c0")
     localisation_kappa: float = _default(ident.localisation, "kappa")
     localisation_prune: float = _default(ident.localisation, "prune")
+    commit_c0: float = 1e4
     localisation_expand: float = _default(ident.localisation, "expand")
     short_advice: int = 5
     signature_level: int = _default(ident.signature_identification, "level")
@@ -89,8 +93,9 @@ class ConditionParams:
     def __post_init__(self) -> None:
         require(0.0 < self.localisation_eps < 1.0,
                 f"localisation_eps must lie in (0, 1), got {self.localisation_eps}")
-        require(self.localisation_c0 > 0.0 and self.localisation_kappa > 0.0,
-                "localisation_c0 and localisation_kappa must be > 0")
+        require(self.localisation_c0 > 0.0 and self.localisation_kappa > 0.0
+                and self.commit_c0 > 0.0,
+                "localisation_c0, commit_c0 and localisation_kappa must be > 0")
         for name in ("short_advice", "signature_level", "model_level"):
             v = getattr(self, name)
             require(isinstance(v, int | np.integer) and v >= 1,
@@ -356,7 +361,8 @@ def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, f
 
     def make():
         loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
-                                 c0=pr.localisation_c0, kappa=pr.localisation_kappa,
+                                 c0=pr.commit_c0 if commit else pr.localisation_c0,
+                                 kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
                                  prune=pr.localisation_prune, expand=pr.localisation_expand,
                                  commit=commit)
@@ -408,8 +414,16 @@ IDENTIFICATION = (
               lambda ctx, seed: _localisation(ctx, seed, sparse=True)),
     Condition("localisation-commit", "localisation-sparse advising with a committed "
               "hypothesis: one source state drawn from the posterior, carried through the "
-              "source's model, drawn again once the filter rules it out", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True)),
+              "source's model, drawn again once the filter rules it out (c0 = commit_c0)",
+              False, lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True)),
+    Condition("localisation-commit-short", "localisation-commit advising only the first "
+              "`short_advice` (default 5) visits of a state", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              advise_visits=ctx.params.short_advice)),
+    Condition("localisation-commit-explore", "localisation-commit, and the actions of s never "
+              "tried raised to its best tried value when the advice of s ends", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              handover="explore")),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),
