@@ -471,11 +471,15 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 )}
 
 #: The project's best mapping-free condition, of which ``mapping-free`` is an alias (issue
-#: 14): the mapping-free condition with the highest mean, over the two case studies, of its
-#: jumpstart's ratio to ``oracle-state``'s, on development seed 0 (``fconcepts compare all
-#: --runs 500``: localisation 0.954 and 0.226, localisation-explore 0.954 and 0.207, ...;
-#: docs/identification.md). Identification round 3 chooses again by its own rule.
-MAPPING_FREE = "localisation"
+#: 14). Round 3's rule: among the mapping-free conditions that ``oracle-state`` is the
+#: yardstick of (the same schedule, hand-over and units with the true state), the one with the
+#: highest mean over the two case studies of its jumpstart's ratio to ``oracle-state``'s, on
+#: development seed 0 (``fconcepts compare all --runs 500``): localisation-commit 0.947 and
+#: 0.688 (mean 0.818), localisation-sparse 0.955 and 0.154, localisation 0.954 and 0.226
+#: (docs/identification.md, round 3). (localisation-commit-explore, 0.947 and 0.693, has
+#: another hand-over than oracle-state's; localisation-commit-short's yardstick is
+#: oracle-state-short: 0.940 and 0.544 of oracle-state's.) Round 2 chose localisation.
+MAPPING_FREE = "localisation-commit"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
     "(chosen on development seed 0, docs/identification.md)", False,
@@ -485,11 +489,15 @@ CONDITIONS["mapping-free"] = Condition(
 #: the seeds they were chosen on (SPEC 10; docs/identification.md). The reports print them.
 CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
     "localisation_c0": (
-        tuple(c for c in CONDITIONS if c.startswith("localisation")) + ("posterior-sampling",
-                                                                        "model-matching",
-                                                                        "mapping-free"),
+        tuple(c for c in CONDITIONS if c.startswith("localisation")
+              and not c.startswith("localisation-commit")) + ("posterior-sampling",
+                                                                "model-matching"),
         "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
-    "short_advice": (("localisation-short", "oracle-state-short"),
+    "commit_c0": (
+        ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
+         "mapping-free"),
+        "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
+    "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),
 }
 
