@@ -17,7 +17,9 @@ from fconcepts import identification as ident
 from fconcepts._kernels import bundles as kb
 from fconcepts._kernels.sparse_filter import (
     sparse_confidence,
+    sparse_follow,
     sparse_model,
+    sparse_pick,
     sparse_sample,
     sparse_start,
     sparse_step,
@@ -236,6 +238,42 @@ def test_a_pinned_state_is_tracked_alone():
         assert sb.n[0] == 1 and sb.x[0] == t % X and sb.w[0] > 0.95
 
 
+def test_a_committed_hypothesis_follows_its_most_believed_successor():
+    """State 0 under action 0 moves to 1 or 2 (reward -1, 1/2 each), or bumps (reward -5, back
+    to 0). The hypothesis 0 after (0, -1) goes to the successor the belief holds most; to the
+    one successor still tracked; nowhere (-1) once neither is tracked, after a reward the
+    model never gives, or from no hypothesis."""
+    model = _model(3, 1, [0, 0, 0, 1, 2], [0] * 5, [1, 2, 0, 1, 2],
+                   [-1.0, -1.0, -5.0, -1.0, -1.0], [1, 1, 2, 1, 1])
+    loc = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True)
+    ib, state, sb, sm = _filter(loc, 3)
+
+    def believe(weights):
+        sb.mark[:] = -1
+        for j, (x, w) in enumerate(weights.items()):
+            sb.x[j], sb.w[j], sb.mark[x] = x, w, j
+        sb.n[0] = len(weights)
+
+    believe({2: 0.3, 1: 0.7})
+    assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 1
+    believe({2: 0.6, 1: 0.4})
+    assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 2
+    believe({2: 1.0})
+    assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 2
+    assert sparse_follow(0, 0, -5.0, 1, sb, sm) == -1  # the bump's successor 0 is not tracked
+    believe({0: 1.0})
+    assert sparse_follow(0, 0, -5.0, 1, sb, sm) == 0
+    assert sparse_follow(0, 0, 3.0, 1, sb, sm) == -1  # a reward the model never gives
+    assert sparse_follow(-1, 0, -1.0, 1, sb, sm) == -1
+    out = np.zeros(1)
+    believe({2: 0.25, 0: 0.5})
+    sb.lam[0] = 0.25  # the floor: the prior's cumulative weights 1/3, 2/3, 1
+    for u, want in ((0.1, 2), (0.3, 0), (0.76, 0), (0.85, 1), (0.95, 2)):
+        assert sparse_pick(sb, ib, u) == want
+        sparse_sample(sb, ib, out, u)
+        assert out[0] == ib.src_q[want, 0]
+
+
 def test_bad_options_are_refused():
     model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     q = np.zeros((2, 1))
@@ -243,6 +281,10 @@ def test_bad_options_are_refused():
         ident.localisation(model, q, kappa=0.5, sparse=True)
     with pytest.raises(InputError, match="prune < expand"):
         ident.localisation(model, q, sparse=True, prune=0.6, expand=0.5)
+    with pytest.raises(InputError, match="sparse filter"):
+        ident.localisation(model, q, commit=True)
+    with pytest.raises(InputError, match="exclude each other"):
+        ident.localisation(model, q, sparse=True, commit=True, sample=True)
     many = _model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])
     with pytest.raises(InputError, match="distinct rewards"):
         ident.localisation(many, np.zeros((1, 1)), sparse=True)

@@ -15,7 +15,7 @@ PY=${PYTHON:-$ROOT/.venv/bin/python}
 BUDGET=${BUDGET:-1800}
 SHARDS=${SHARDS:-2}
 OUT=${OUT:-$ROOT/results/mutation}
-CONFIG=$ROOT/benchmarks/mutation/cosmic-ray.toml
+CONFIG=${CONFIG:-$ROOT/benchmarks/mutation/cosmic-ray.toml}
 export NUMBA_DISABLE_JIT=1 PATH="$(dirname "$PY"):$PATH"
 start=$(date +%s)
 WORK=$(mktemp -d)

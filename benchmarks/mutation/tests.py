@@ -6,7 +6,8 @@ The kernel against the pure-Python reference on the small worlds, every conditio
 values of the identification (``tests/test_identification.py``) and of the transfer schedule
 (``tests/test_learning.py``) that need no case study's source; the mutation-killing tests of
 ``tests/test_transfer_units.py``; the paper's lookup against the plain loop
-(``tests/test_lookup.py``). The first failure ends the run (``-x``): a killed mutant.
+(``tests/test_lookup.py``); the sparse filter's hand-worked and property tests
+(``tests/test_sparse_filter.py``, issue 14). The first failure ends the run (``-x``): a killed mutant.
 """
 
 import sys
@@ -38,7 +39,7 @@ LEARNING = [
 
 ARGS = [
     "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore::RuntimeWarning",
-    "tests/test_transfer_units.py", "tests/test_lookup.py",
+    "tests/test_transfer_units.py", "tests/test_lookup.py", "tests/test_sparse_filter.py",
     *(f"tests/test_identification.py::{t}" for t in IDENTIFICATION),
     *(f"tests/test_learning.py::{t}" for t in LEARNING),
     "tests/test_reference_identification.py", "-k", "small or not (gridworld or taxi)",
