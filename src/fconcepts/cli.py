@@ -31,6 +31,7 @@ _COMMAND_MODULES = (
     "fconcepts.cli_compare",
     "fconcepts.cli_sensitivity",
     "fconcepts.cli_bench",
+    "fconcepts.cli_sweep",
 )
 
 

@@ -53,7 +53,8 @@ NUMERIC_DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium")
 #: a left-out one at its top level.
 EXCLUDED = ("cli.py", "cli_*.py", "__main__.py", "plots.py", "plots_*.py", "figures.py",
             "report.py", "metrics.py", "statistics.py", "transfer_metrics.py", "compare.py",
-            "sensitivity.py", "reference*.py", "worlds/render.py", "bench/*")
+            "sensitivity.py", "sweep_report.py", "reference*.py", "worlds/render.py",
+            "bench/*")
 
 #: Package data that can enter a number (the built-in maps, the example points): digested
 #: by their bytes.
@@ -168,7 +169,10 @@ def input_files(cfg: ProtocolConfig) -> dict[str, str]:
     """The input files of a protocol, by name: each world option of kind ``"path"`` that is
     set (``map``) and ``concepts``. A case whose option names a file declares it so
     (:class:`fconcepts.cases.CaseOption`, ``kind="path"``)."""
-    out = {name: str(value) for name, value in cfg.options.items()
+    from fconcepts.worlds.gridmap import map_file  # a shipped map's name: its package file
+
+    out = {name: str(map_file(value) if name == "map" else value)
+           for name, value in cfg.options.items()
            if value is not None and cfg.spec.options[name].kind == "path"}
     if cfg.concepts is not None:
         out["concepts"] = str(cfg.concepts)

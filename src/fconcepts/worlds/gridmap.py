@@ -19,10 +19,22 @@ import numpy as np
 
 from fconcepts.errors import InputError, require
 
-__all__ = ["MOVE", "GridMap", "load_map"]
+__all__ = ["MOVE", "SHIPPED_MAPS", "GridMap", "load_map", "map_file"]
 
 MOVE = ((-1, 0), (0, 1), (1, 0), (0, -1))  # (drow, dcol) of a forward move per heading
 _SYMBOLS = {"#": True, ".": False, "G": False}
+#: The maps shipped with the package, by name (``--map scattered``, a sweep's ``map``): each is
+#: ``maps/<name>.txt`` of :mod:`fconcepts.worlds`.
+SHIPPED_MAPS = ("default", "scattered", "large", "scattered20")
+
+
+def map_file(map_path: str | Path) -> Path:
+    """The file a map option names: a shipped map's name (:data:`SHIPPED_MAPS`) unless a file
+    of that name exists, else the path itself."""
+    name = str(map_path)
+    if name in SHIPPED_MAPS and not Path(name).exists():
+        return Path(str(resources.files("fconcepts.worlds").joinpath(f"maps/{name}.txt")))
+    return Path(map_path)
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,7 +199,8 @@ def load_map(map_path: str | Path | GridMap | None = None) -> GridMap:
     Parameters
     ----------
     map_path : str, Path or GridMap, optional
-        A text file in the format of :meth:`GridMap.from_text` (a GridMap is returned as is).
+        A text file in the format of :meth:`GridMap.from_text`, or a shipped map's name
+        (:func:`map_file`; a GridMap is returned as is).
 
     Returns
     -------
@@ -198,11 +211,12 @@ def load_map(map_path: str | Path | GridMap | None = None) -> GridMap:
     if map_path is None:
         text = resources.files("fconcepts.worlds").joinpath("maps/default.txt").read_text()
         return GridMap.from_text(text, "default")
-    path = Path(map_path)
+    path = map_file(map_path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as exc:
-        raise InputError(f"map file {str(path)!r} not found; give an existing --map file") from exc
+        raise InputError(f"map file {str(path)!r} not found; give an existing --map file or a "
+                         f"shipped map's name ({', '.join(SHIPPED_MAPS)})") from exc
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"map file {str(path)!r} cannot be read as UTF-8 text: {exc}") from exc
     return GridMap.from_text(text, path.name)

@@ -260,8 +260,9 @@ def _case():
         description="paper 7.1: forward/turn left/turn right to the goal on an ASCII map",
         title="the grid world",
         build=gridworld_case,
-        options={"map": CaseOption("grid-world map file ('#' obstacle, '.' free, 'G' goal; "
-                                   "default: the package's map)", param="map_path",
+        options={"map": CaseOption("grid-world map file ('#' obstacle, '.' free, 'G' goal), "
+                                   "or a shipped map: default, scattered, large, scattered20 "
+                                   "(default: the package's map)", param="map_path",
                                    kind="path"),
                  "noise": CaseOption("action noise in [0, 1)", kind="float"),
                  "rewards": CaseOption("reward preset ('paper'; from Python also a "
