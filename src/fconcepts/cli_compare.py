@@ -36,8 +36,10 @@ def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
     from fconcepts.sensitivity import other_sources
 
     figures = not args.no_figures
+    where = {"backend": args.backend, "address": args.address}
     if args.sources == 1:
-        res = run(cfg, Path(args.out), jobs=jobs, overwrite=args.overwrite, figures=figures)
+        res = run(cfg, Path(args.out), jobs=jobs, overwrite=args.overwrite, figures=figures,
+                  **where)
     else:
         folder = Path(args.out) / f"{cfg.spec.name}-{args.sources}-sources"
         results = []
@@ -45,7 +47,7 @@ def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
             one = cfg.with_(source_seed=seed)
             label = "spawned" if seed is None else seed
             results.append(run(one, folder / f"source-{label}", jobs=jobs,
-                               overwrite=args.overwrite, figures=figures))
+                               overwrite=args.overwrite, figures=figures, **where))
             write_compare(results[-1], n_resamples=args.resamples, figures=figures)
         folder.mkdir(parents=True, exist_ok=True)
         res = pool(results, folder)

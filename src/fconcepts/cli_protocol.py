@@ -169,6 +169,9 @@ def add_protocol_arguments(p: argparse.ArgumentParser, defaults: dict[str, Any])
     p.add_argument("--dry-run", action="store_true",
                    help="check the flags, the case and the sizes, say what would run, and "
                         "run nothing")
+    from fconcepts.cli_sweep import add_backend_arguments
+
+    add_backend_arguments(p)
     _config_flags(p, ProtocolConfig, _NOT_FLAGS, defaults, "protocol")
     _config_flags(p, LearnerConfig, set(), {}, "learner (both agents; default: the case's "
                                                "or the paper's)")
@@ -347,6 +350,9 @@ class ExperimentCommand:
         """The one loop: every configuration the flags name, then ``finish``."""
         jobs = check_jobs(args.jobs)
         cfgs = self.configs(args)
+        from fconcepts.runner import make_backend
+
+        make_backend(args.backend, jobs, args.address)  # a missing Ray: said before any work
         if args.dry_run:
             return self.dry_run(cfgs, args)
         outs = [self.run_case(cfg, args, jobs) for cfg in cfgs]

@@ -19,7 +19,8 @@ def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
 
     out = Path(args.out)
     groups = tuple(args.groups.split(",")) if args.groups else None
-    outcomes = run_variants(cfg, out, jobs=jobs, overwrite=args.overwrite, groups=groups)
+    outcomes = run_variants(cfg, out, jobs=jobs, overwrite=args.overwrite, groups=groups,
+                            backend=args.backend, address=args.address)
     path = out / cfg.spec.name / "sensitivity.md"
     write_sensitivity(outcomes, path)
     print(f"{cfg.spec.name}: {len(outcomes)} variants -> {path}", flush=True)

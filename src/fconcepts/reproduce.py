@@ -173,8 +173,10 @@ def _normalised(protocol: dict) -> dict:
 
 
 def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = False,
-             stream: TextIO | None = None, figures: bool = True) -> CaseResult:
-    """Run the full protocol of ``cfg`` into ``out/<case>``; return the results."""
+             stream: TextIO | None = None, figures: bool = True, backend: str = "processes",
+             address: str | None = None) -> CaseResult:
+    """Run the full protocol of ``cfg`` into ``out/<case>``; return the results. ``backend``
+    and ``address``: where the runs are computed (:class:`fconcepts.runner.Executor`)."""
     from fconcepts.concept_files import save_hierarchy
 
     t0 = time.perf_counter()
@@ -204,8 +206,8 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
 
     keys = [f"{c}/{f}" for c in cfg.conditions for f in RUN_FIELDS]
     store = RunStore(folder, run_stamp(cfg, record))
-    runs = Executor(jobs, stream=stream).run(make_run, cfg.runs, store, keys, cfg.conditions,
-                                             label=cfg.spec.name)
+    runs = Executor(jobs, backend, stream=stream, address=address).run(
+        make_run, cfg.runs, store, keys, cfg.conditions, label=cfg.spec.name)
     data = {c: {f: np.stack([runs[k][f"{c}/{f}"] for k in range(cfg.runs)]) for f in RUN_FIELDS}
             for c in cfg.conditions}
     atomic_savez(folder / "results.npz",

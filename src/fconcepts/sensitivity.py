@@ -103,9 +103,10 @@ def _triple(r) -> tuple[float, float, float]:
 
 
 def run_variants(base: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = False,
-                 n_resamples: int = 500, groups: tuple[str, ...] | None = None
-                 ) -> list[Outcome]:
-    """Run every variant of ``base`` into ``out/<case>/<group>-<i>/``."""
+                 n_resamples: int = 500, groups: tuple[str, ...] | None = None,
+                 backend: str = "processes", address: str | None = None) -> list[Outcome]:
+    """Run every variant of ``base`` into ``out/<case>/<group>-<i>/`` (on ``backend``:
+    :class:`fconcepts.runner.Executor`)."""
     from fconcepts.reproduce import run_case
 
     outcomes = []
@@ -113,7 +114,8 @@ def run_variants(base: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool
               if groups is None or v.group in groups or v.group == "base"]
     for i, v in enumerate(chosen):
         folder = Path(out) / base.spec.name / "variants" / f"{i:02d}-{v.group}"
-        res = run_case(v.config, folder, jobs=jobs, overwrite=overwrite, figures=False)
+        res = run_case(v.config, folder, jobs=jobs, overwrite=overwrite, figures=False,
+                       backend=backend, address=address)
         returns = {c: d["returns"] for c, d in res.data.items()}
         rows = {(r.condition, r.metric): r for r in transfer_metrics(
             base.spec.name, returns, n_resamples=n_resamples, seed=base.seeds.bootstrap(),

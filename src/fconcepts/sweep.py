@@ -252,6 +252,7 @@ def parse_sweep(text: str, name: str = "sweep file") -> Sweep:
            and k not in tables}
     settings: list[Setting] = []
     swept_keys: dict[str, None] = {"case": None}
+    worlds: set[str] = set()  # each distinct world built once here: bad options fail now
     for case in names:
         params = _case_params(case, top, tables.get(case, {}), names)
         for key, _, swept in params:
@@ -262,7 +263,9 @@ def parse_sweep(text: str, name: str = "sweep file") -> Sweep:
             values = dict(zip(keys, combo, strict=True))
             swept = {"case": case, **{k: v for (k, _, s), v in zip(params, combo, strict=True)
                                       if s}}
-            settings.append(Setting(case, swept, _config(case, values, conditions)))
+            cfg = _config(case, values, conditions)
+            _check_world(cfg, values, worlds)
+            settings.append(Setting(case, swept, cfg))
     return Sweep(settings, tuple(swept_keys), options, text)
 
 
@@ -299,6 +302,21 @@ def _config(case: str, values: dict[str, Any], conditions: tuple[str, ...]) -> P
     except InputError as exc:
         where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
         raise InputError(f"sweep file: case {case!r} ({where}): {exc}") from None
+
+
+def _check_world(cfg: ProtocolConfig, values: dict[str, Any], seen: set[str]) -> None:
+    """Build the world of ``cfg`` once per distinct world (its options' errors name the
+    setting), and read its input files."""
+    key = digest([cfg.case, cfg.to_dict().get("map"), {k: cfg.options[k] for k in cfg.options}])
+    if key in seen:
+        return
+    try:
+        cfg.spec.make(**cfg.options)
+        provenance.input_digests(cfg)
+    except InputError as exc:
+        where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+        raise InputError(f"sweep file: case {cfg.case!r} ({where}): {exc}") from None
+    seen.add(key)
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -438,19 +456,22 @@ class Store:
         return self.cells / f"{key}.npz"
 
     def has_cell(self, key: str) -> bool:
-        return self.cell_path(key).exists()
+        """Whether the cell ``key`` is stored whole (a damaged file is recomputed)."""
+        return self.cell_path(key).exists() and self.load_cell(key) is not None
 
     def load_cell(self, key: str) -> dict[str, np.ndarray] | None:
+        """The cell's arrays; None when absent, damaged or holding another key."""
         try:
             with np.load(self.cell_path(key)) as z:
+                require(str(z["key"]) == key, "it holds another cell")
                 return {f: z[f] for f in RUN_FIELDS}
-        except Exception as exc:  # absent or damaged: recomputed
+        except Exception as exc:  # absent or damaged: recomputed, never trusted
             if self.cell_path(key).exists():
                 log.warning("cell %s unreadable (%s); it will be recomputed", key, exc)
             return None
 
     def save_cell(self, cell: Cell, arrays: dict[str, np.ndarray]) -> None:
-        atomic_savez(self.cell_path(cell.key), arrays)
+        atomic_savez(self.cell_path(cell.key), {**arrays, "key": np.array(cell.key)})
 
     def load_source(self, key: str) -> Source | None:
         try:

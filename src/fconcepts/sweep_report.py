@@ -25,8 +25,7 @@ from fconcepts.io import atomic_write_text
 COLUMNS = ("condition", "metric", "value", "ci_low", "ci_high", "p_value", "p_holm",
            "ci_method")
 #: The metrics drawn against each swept parameter (those a setting has).
-FIGURE_METRICS = ("jumpstart", "total_reward_gain", "final_performance_diff",
-                  "time_to_50_runs")
+FIGURE_METRICS = ("jumpstart", "total_reward_gain", "final_performance_diff")
 
 
 def cell_text(v: Any) -> str:
@@ -130,7 +129,8 @@ def plot_metric(rows: list[tuple[dict, Any]], key: str, metric: str, ax=None):
         lo = np.array([p[1] if p[2] is None else p[2] for p in pts], float)
         hi = np.array([p[1] if p[3] is None else p[3] for p in pts], float)
         ok = np.isfinite(ys)
-        err = np.vstack([ys - lo, hi - ys])
+        with np.errstate(invalid="ignore"):  # a time never reached: no bar
+            err = np.vstack([ys - lo, hi - ys])
         err = np.where(np.isfinite(err), err, 0.0)
         ax.errorbar(xs[ok], ys[ok], yerr=err[:, ok], marker="o", ms=3, capsize=2, lw=1,
                     label=label)
