@@ -161,7 +161,6 @@ class Progress:
         self.stream.flush()
 
 
-_WORKER: dict[str, Any] = {}
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
@@ -187,19 +186,6 @@ def _die_with_parent(parent: int) -> None:
         threading.Thread(target=watch, daemon=True, name="parent-watch").start()
     if os.getppid() != parent:  # the parent died before the above took effect
         os._exit(1)
-
-
-def _init_worker(make_run: Callable[[], RunFn], parent: int | None = None) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: just end
-    if parent is not None:
-        _die_with_parent(parent)
-    _WORKER["run"] = make_run()
-
-
-def _run_cell(cell: Cell) -> tuple[Cell, list[tuple[int, dict[str, np.ndarray]]]]:
-    run = _WORKER["run"]
-    return cell, [(k, run(k, (cell.condition,))) for k in cell.runs]
 
 
 class Terminated(Exception):
@@ -298,48 +284,13 @@ class Executor:
                     results[k] = run(k, conditions)
                     store.save(k, results[k])
                     progress.update()
-            else:
-                _run_parallel(make_run, self.cells(label, conditions, todo), store, results,
-                              self.jobs, progress, len(conditions))
+            else:  # the same tasks as on Ray, on this machine's processes
+                _run_tasks_for_runs(make_run, self.cells(label, conditions, todo), store,
+                                    results, progress, len(conditions),
+                                    ProcessesBackend(self.jobs))
         finally:
             signal.signal(signal.SIGTERM, old)
         return results
-
-
-def _run_parallel(make_run, cells, store, results, jobs, progress, n_conditions) -> None:
-    # fork: workers inherit the world and the hierarchy (and the loaded kernels) for free
-    ctx = get_context("fork") if "fork" in get_all_start_methods() else None
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(make_run, os.getpid()))
-    try:
-        pending = {pool.submit(_run_cell, c) for c in cells}
-        partial: dict[int, dict[str, np.ndarray]] = {}
-        parts: dict[int, int] = {}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                for k, arrays in fut.result()[1]:
-                    partial.setdefault(k, {}).update(arrays)
-                    parts[k] = parts.get(k, 0) + 1
-                    if parts[k] == n_conditions:  # every condition of run k: save it
-                        results[k] = partial.pop(k)
-                        store.save(k, results[k])
-                        progress.update()
-    except BaseException:
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets both
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            p.terminate()
-        for p in procs:  # reap them, so that none outlives the command
-            p.join(timeout=5)
-        # Let the pool's manager thread see its dead workers and close its pipes now: if it
-        # did so while the interpreter exits, concurrent.futures' exit hook could write to a
-        # pipe being closed and print a traceback ("Bad file descriptor").
-        if manager is not None:
-            manager.join(timeout=5)
-        raise
-    pool.shutdown(wait=True)
 
 
 def _run_tasks_for_runs(make_run, cells, store, results, progress, n_conditions,
@@ -469,14 +420,17 @@ def _pool_tasks(wave: list[Task], values: dict, jobs: int, take) -> None:
 
 
 def _kill_pool(pool: ProcessPoolExecutor) -> None:
-    """End a pool's workers now and reap them (see :func:`_run_parallel`)."""
+    """End a pool's workers now and reap them, so that none outlives the command."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
     manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         p.terminate()
-    for p in procs:
+    for p in procs:  # reap them, so that none outlives the command
         p.join(timeout=5)
+    # Let the pool's manager thread see its dead workers and close its pipes now: if it
+    # did so while the interpreter exits, concurrent.futures' exit hook could write to a
+    # pipe being closed and print a traceback ("Bad file descriptor").
     if manager is not None:
         manager.join(timeout=5)
 

@@ -30,6 +30,7 @@ import json
 import logging
 import math
 import pickle
+import signal
 import sys
 import time
 import tomllib
@@ -57,7 +58,7 @@ from fconcepts.experiments import (
 )
 from fconcepts.io import atomic_savez, atomic_write, atomic_write_json, remove_stale_temporaries
 from fconcepts.learning import LearnerConfig
-from fconcepts.runner import Task, make_backend
+from fconcepts.runner import Task, _on_sigterm, make_backend
 
 log = logging.getLogger(__name__)
 
@@ -585,7 +586,11 @@ def run_sweep(sweep: Sweep, out: Path, backend: str = "processes", jobs: int = 1
             progress.update(len(by_key[key].runs))
 
     if todo:
-        executor.run(tasks, done, {("source", k): s for k, s in have.items()})
+        old = signal.signal(signal.SIGTERM, _on_sigterm)  # saved cells stay; exit 143
+        try:
+            executor.run(tasks, done, {("source", k): s for k, s in have.items()})
+        finally:
+            signal.signal(signal.SIGTERM, old)
     result = SweepRun(cells, counts["cells"], counts["sources"], time.perf_counter() - t0, out)
     if reduce:
         from fconcepts.sweep_report import write_outputs
