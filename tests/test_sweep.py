@@ -52,9 +52,9 @@ def write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
 def small(tmp_path_factory):
     """The small sweep run with 2 processes (with figures), and its file."""
     tmp = tmp_path_factory.mktemp("small")
-    drawn = write(tmp, SMALL.replace("figures = false", "figures = true"), "drawn.toml")
-    assert main(["sweep", str(drawn), "--out", str(tmp / "out"), "--jobs", "2"]) == 0
-    return write(tmp, SMALL), tmp / "out"
+    path = write(tmp, SMALL)
+    assert main(["sweep", str(path), "--out", str(tmp / "out"), "--jobs", "2"]) == 0
+    return path, tmp / "out"
 
 
 # ---- the file: checks and expansion ---------------------------------------------------------
@@ -175,7 +175,7 @@ def test_the_shipped_maps_are_named_in_the_cli_too(tmp_path, capsys):
 
 # ---- running: outputs, workers, resuming ----------------------------------------------------
 
-def test_the_outputs_are_a_tidy_table_a_summary_and_figures(small):
+def test_the_outputs_are_a_tidy_table_and_a_summary(small):
     path, out = small
     lines = (out / "metrics.csv").read_text().splitlines()
     assert lines[0] == ("case,transfer_tau,map,noise,condition,metric,value,ci_low,ci_high,"
@@ -187,12 +187,20 @@ def test_the_outputs_are_a_tidy_table_a_summary_and_figures(small):
     assert any(r[4] == "hierarchy" and r[5] == "jumpstart" for r in rows)
     summary = (out / "summary.md").read_text()
     assert "6 settings" in summary and "`hierarchy` jumpstart" in summary
-    figs = {p.name for p in (out / "figures").glob("*.png")}
-    assert {"jumpstart_vs_transfer_tau.png", "jumpstart_vs_map.png",
-            "total_reward_gain_vs_noise.png"} <= figs
     # 6 settings x 2 blocks x 2 conditions; 4 distinct sources (2 maps, 2 noises)
     assert len(list((out / "cells").glob("*.npz"))) == 24
     assert len(list((out / "sources").glob("*.pkl"))) == 4
+
+
+def test_the_figures_show_each_metric_against_the_swept_key(tmp_path):
+    text = ("case = 'taxi'\nruns = 3\nepisodes = 15\nsource_episodes = 100\n"
+            "greedy_episodes = 2\ntransfer_tau = [1.0, 0.1]\n"
+            "[sweep]\nresamples = 20\n")
+    sw.run_sweep(sw.parse_sweep(text), tmp_path, jobs=1)
+    figs = {p.name for p in (tmp_path / "figures").iterdir()}
+    for metric in ("jumpstart", "total_reward_gain", "final_performance_diff"):
+        assert {f"{metric}_vs_transfer_tau.png", f"{metric}_vs_transfer_tau.pdf"} <= figs
+    assert not any("_vs_case" in f for f in figs)  # one case: nothing to compare
 
 
 def test_any_number_of_workers_gives_the_same_bytes_and_a_rerun_computes_nothing(small,

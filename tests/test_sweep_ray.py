@@ -66,6 +66,13 @@ def _cells(folder: Path) -> dict[str, int]:
 def test_the_local_instance_is_loopback_only(ray_cluster):
     assert ray_cluster.startswith("127.0.0.1:")
     assert all(n["NodeManagerAddress"] == "127.0.0.1" for n in ray.nodes())
+    code = ("import os; from fconcepts.runner import make_backend; make_backend('ray', 1); "
+            "import ray, ray._private.services as s; print(s.get_node_ip_address(), "
+            "os.environ['RAY_USAGE_STATS_ENABLED'])")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.stdout.split() == ["127.0.0.1", "0"], proc.stderr  # as the CLI starts it
 
 
 def test_ray_gives_the_bytes_of_the_processes_backend(ray_cluster, reference, tmp_path):

@@ -442,10 +442,13 @@ RAY_INSTALL = "pip install 'functional-concepts[ray]'"
 RAY_RETRIES = 5
 
 
-def import_ray():
-    """The ``ray`` module, with its usage statistics off; an :class:`InputError` saying how to
-    install it when it is missing."""
+def import_ray(local: bool = False):
+    """The ``ray`` module, with its usage statistics off (and, ``local``, a node of this
+    machine on 127.0.0.1 only: Ray reads both when it is first imported); an
+    :class:`InputError` saying how to install it when it is missing."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if local:  # Ray's node address: the loopback, as on the systems it keeps local
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     try:
         import ray
     except ImportError:
@@ -459,9 +462,7 @@ def start_ray(address: str | None = None, cpus: int | None = None) -> bool:
     127.0.0.1 with ``cpus`` CPUs, no dashboard and no usage statistics. Returns whether this
     call started it (so that only its starter shuts it down); a Ray already initialised in
     this process is used as it is."""
-    if address is None:  # a local node: loopback only (before ray is first imported)
-        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
-    ray = import_ray()
+    ray = import_ray(local=address is None)
     if ray.is_initialized():
         return False
     kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
@@ -524,6 +525,6 @@ def make_backend(name: str, jobs: int = 1, address: str | None = None) -> Backen
             raise InputError("--address is for --backend ray; leave it out with processes")
         return ProcessesBackend(jobs)
     if name == "ray":
-        import_ray()  # says how to install it, before any work
+        import_ray(local=address is None)  # says how to install it, before any work
         return RayBackend(jobs, address)
     raise InputError(f"--backend must be one of {', '.join(BACKENDS)}, got {name!r}")

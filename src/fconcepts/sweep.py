@@ -367,14 +367,22 @@ def source_key(cfg: ProtocolConfig) -> str:
                    "order_seed": cfg.seeds.order()})
 
 
-def cell_key(cfg: ProtocolConfig, condition: str, runs: tuple[int, ...]) -> str:
+def cell_key(cfg: ProtocolConfig, condition: str, runs: tuple[int, ...],
+             content: dict[str, Any] | None = None) -> str:
     """The digest of everything that determines one cell's result: the protocol without its
     run count and its list of conditions (run k depends on neither), its input files by
-    content, the condition, the runs, the code and the versions."""
+    content, the condition, the runs, the code and the versions (``content``: that of
+    :func:`cell_content`, computed once per protocol)."""
+    content = cell_content(cfg) if content is None else content
+    return digest({"kind": "cell", **content, "condition": condition, "runs": list(runs)})
+
+
+def cell_content(cfg: ProtocolConfig) -> dict[str, Any]:
+    """What every cell key of ``cfg`` holds besides its condition and runs."""
     p = _provenance(cfg)
     for name in ("runs", "conditions"):
         p["protocol"].pop(name)
-    return digest({"kind": "cell", **p, "condition": condition, "runs": list(runs)})
+    return p
 
 
 def blocks(cfg: ProtocolConfig, block_runs: int = 0) -> list[tuple[int, ...]]:
@@ -402,9 +410,10 @@ def plan(sweep: Sweep) -> tuple[list[Cell], dict[str, ProtocolConfig]]:
     for i, s in enumerate(sweep.settings):
         skey = source_key(s.config)
         sources.setdefault(skey, s.config)
+        content = cell_content(s.config)
         for runs in blocks(s.config, block):
             for c in s.config.conditions:
-                cells.append(Cell(cell_key(s.config, c, runs), i, c, runs, skey))
+                cells.append(Cell(cell_key(s.config, c, runs, content), i, c, runs, skey))
     return cells, sources
 
 
@@ -458,7 +467,14 @@ class Store:
 
     def has_cell(self, key: str) -> bool:
         """Whether the cell ``key`` is stored whole (a damaged file is recomputed)."""
-        return self.cell_path(key).exists() and self.load_cell(key) is not None
+        if not self.cell_path(key).exists():
+            return False
+        try:
+            with np.load(self.cell_path(key)) as z:
+                return str(z["key"]) == key and set(RUN_FIELDS) <= set(z.files)
+        except Exception as exc:
+            log.warning("cell %s unreadable (%s); it will be recomputed", key, exc)
+            return False
 
     def load_cell(self, key: str) -> dict[str, np.ndarray] | None:
         """The cell's arrays; None when absent, damaged or holding another key."""

@@ -148,7 +148,10 @@ def write_figures(sweep, rows: list[tuple[dict, Any]], folder: Path) -> list[Pat
 
     present = {r.metric for _, r in rows}
     out = []
-    for key in sweep.swept_keys:
+    # every swept key, ``case`` when the sweep has several (one case: nothing to compare)
+    keys = [k for k in sweep.swept_keys if k != "case" or len({s.case for s in sweep.settings})
+            > 1]
+    for key in keys:
         for metric in FIGURE_METRICS:
             if metric in present:
                 ax = plot_metric(rows, key, metric)
