@@ -75,6 +75,8 @@ BAD = {
     "a bad sweep setting": ("case = 'taxi'\n[sweep]\nworkers = 3\n", "[sweep] unknown key "
                                                                     "workers"),
     "no case": ("runs = 3\n", "no key case"),
+    "conditions in a table": ("case = 'taxi'\n[taxi]\nconditions = ['none']\n",
+                              "[taxi] conditions: set conditions once"),
     "not TOML": ("case = [\n", "not valid TOML"),
 }
 
@@ -234,6 +236,15 @@ def test_a_partial_sweep_resumes_and_overwrite_recomputes(small, tmp_path):
     assert (part / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
     res = sw.run_sweep(sw.load_sweep(path), part, jobs=2, overwrite=True)
     assert res.computed_cells == 24 and res.computed_sources == 4
+
+
+def test_settings_that_share_cells_compute_them_once(tmp_path):
+    text = ("case = 'taxi'\nruns = [2, 4]\nepisodes = 10\nsource_episodes = 100\n"
+            "greedy_episodes = 2\n[sweep]\nresamples = 20\nblock_runs = 2\nfigures = false\n")
+    res = sw.run_sweep(sw.parse_sweep(text), tmp_path, jobs=1)
+    assert len(res.cells) == 1 * 2 + 2 * 2 and res.computed_cells == 4  # blocks x conditions
+    rows = (tmp_path / "metrics.csv").read_text().splitlines()[1:]
+    assert {r.split(",")[1] for r in rows} == {"2", "4"}
 
 
 def test_more_runs_reuse_the_finished_blocks(small, tmp_path):

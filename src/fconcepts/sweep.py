@@ -74,7 +74,7 @@ BLOCK_EPISODES = 5000
 #: Keys that are not swept even when lists (one paired set of conditions per setting).
 FIXED_LISTS = ("conditions",)
 _CONFIG_CLASSES = (ProtocolConfig, LearnerConfig, ConditionParams)
-_NOT_KEYS = {"case", "learner", "condition_params", "options"}
+_NOT_KEYS = {"case", "learner", "condition_params", "options", "conditions"}
 
 
 # ---- the sweep file -------------------------------------------------------------------------
@@ -215,6 +215,9 @@ def _case_params(case: str, top: dict[str, Any], own: dict[str, Any], names: lis
         elif key in types_:
             hint, choices, _ = types_[key]
             vals, swept = _values(key, value, hint, choices, where)
+        elif key in ("case", "conditions"):
+            raise InputError(f"sweep file: [{case}] {key}: set {key} once, at the top level "
+                             "(one paired set of conditions for every setting)")
         elif key in top and (taker := _taker(key, names)) is not None:
             raise InputError(f"sweep file: top-level key {key} is an option case {case!r} lacks "
                              f"(its options: {', '.join(spec.options) or 'none'}); move it into "
@@ -578,7 +581,8 @@ def run_sweep(sweep: Sweep, out: Path, backend: str = "processes", jobs: int = 1
                      for s in sweep.settings],
         "provenance": {"code": provenance.code_digest(), "versions": provenance.versions()},
         "command": " ".join(sys.argv)})
-    todo = [c for c in cells if not store.has_cell(c.key)]
+    # a cell shared by two settings (they differ only in the run count, say) runs once
+    todo = list({c.key: c for c in cells if not store.has_cell(c.key)}.values())
     need = {c.source for c in todo}
     have = {k: s for k in need if (s := store.load_source(k)) is not None}
     tasks = [Task(("source", k), source_task, (source_cfgs[k],)) for k in sorted(need - set(have))]
