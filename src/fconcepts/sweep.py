@@ -589,9 +589,10 @@ def run_sweep(sweep: Sweep, out: Path, backend: str = "processes", jobs: int = 1
     tasks += [Task(("cell", c.key), cell_task,
                    (sweep.settings[c.setting].config, c.condition, c.runs, c.source),
                    deps=(("source", c.source),)) for c in todo]
-    progress = SweepProgress(len(cells), sum(len(c.runs) for c in cells), stream,
-                             len(cells) - len(todo), sum(len(c.runs) for c in cells)
-                             - sum(len(c.runs) for c in todo))
+    unique = {c.key: c for c in cells}.values()
+    total_runs, todo_runs = sum(len(c.runs) for c in unique), sum(len(c.runs) for c in todo)
+    progress = SweepProgress(len(unique), total_runs, stream, len(unique) - len(todo),
+                             total_runs - todo_runs)
     by_key = {c.key: c for c in todo}
     counts = {"cells": 0, "sources": 0}
 
