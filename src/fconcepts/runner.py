@@ -1,5 +1,13 @@
 """The executor: many independent runs, as cells (one condition on a block of runs) spread
-over processes, saved run by run, resumable.
+over a backend, saved run by run, resumable.
+
+A cell is a pure :class:`Task` (a module-level function of its content; shared inputs named
+by ``deps``); a :class:`Backend` runs tasks and hands each result to the driver, which alone
+writes files: :class:`ProcessesBackend` (this machine, forked workers) or
+:class:`RayBackend` (a local Ray instance bound to 127.0.0.1, or a cluster at ``--address``;
+shared inputs go once into its object store). The same tasks run on both, so the backend
+changes where a number is computed, never the number. ``fconcepts sweep``
+(:mod:`fconcepts.sweep`) runs its cells on the same backends.
 
 Each finished run k is written atomically (temporary file, then rename) to
 ``runs/run_{k:05d}.npz`` in the case's output folder, holding every condition's episode arrays.
