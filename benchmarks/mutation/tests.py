@@ -7,7 +7,8 @@ values of the identification (``tests/test_identification.py``) and of the trans
 (``tests/test_learning.py``) that need no case study's source; the mutation-killing tests of
 ``tests/test_transfer_units.py``; the paper's lookup against the plain loop
 (``tests/test_lookup.py``); the sparse filter's hand-worked and property tests
-(``tests/test_sparse_filter.py``, issue 14). The first failure ends the run (``-x``): a killed mutant.
+(``tests/test_sparse_filter.py``, issue 14). The first failure ends the run (``-x``): a
+killed mutant.
 """
 
 import sys
