@@ -114,3 +114,19 @@ def test_reproduce_without_none_measures_nothing_against_another_condition(tmp_p
            "run)" in report
     assert "the claim needs both conditions `none` and `hierarchy`" in report
     assert "| 40 % |" not in report  # no threshold table built on hierarchy's own curve
+
+
+def test_numpy_scalars_are_written_as_plain_numbers():
+    """The pooled tables' p-values come from numpy (the nested bootstrap): the CSV holds the
+    number, never numpy's repr ("np.float64(0.46)"), and an integer stays an integer."""
+    from fconcepts.metrics import Metric
+
+    rows = [Metric("toy", "cond", "final_performance_noninferior", np.float64(-1.65), None,
+                   None, np.float64(0.4595), np.float64(0.919)),
+            Metric("toy", "cond", "time_to_x_runs_censored", np.int64(12), None, None)]
+    text = metrics_csv(rows)
+    assert "np." not in text
+    table = list(csv.DictReader(io.StringIO(text)))
+    assert (table[0]["value"], table[0]["p_value"], table[0]["p_holm"]) == ("-1.65", "0.4595",
+                                                                            "0.919")
+    assert table[1]["value"] == "12"

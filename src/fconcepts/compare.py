@@ -135,10 +135,10 @@ def metrics_csv(rows: list[Metric]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
-    for r in rows:
+    for r in rows:  # numpy scalars as Python numbers: repr(np.float64(x)) is "np.float64(x)"
         w.writerow([r.case, r.condition, r.metric,
-                    *("" if v is None else repr(v) for v in (r.value, r.ci_low, r.ci_high,
-                                                             r.p_value, r.p_holm)),
+                    *("" if v is None else repr(v.item() if isinstance(v, np.generic) else v)
+                      for v in (r.value, r.ci_low, r.ci_high, r.p_value, r.p_holm)),
                     r.ci_method])
     return buf.getvalue()
 
