@@ -123,7 +123,7 @@ def test_numpy_scalars_are_written_as_plain_numbers():
 
     rows = [Metric("toy", "cond", "final_performance_noninferior", np.float64(-1.65), None,
                    None, np.float64(0.4595), np.float64(0.919)),
-            Metric("toy", "cond", "time_to_x_runs_censored", np.int64(12), None, None)]
+            Metric("toy", "cond", "time_to_x_runs_censored", np.int64(12), None, None, None)]
     text = metrics_csv(rows)
     assert "np." not in text
     table = list(csv.DictReader(io.StringIO(text)))
