@@ -243,8 +243,8 @@ def test_a_committed_hypothesis_follows_its_most_believed_successor():
     to 0). The hypothesis 0 after (0, -1) goes to the successor the belief holds most; to the
     one successor still tracked; nowhere (-1) once neither is tracked, after a reward the
     model never gives, or from no hypothesis."""
-    model = _model(3, 1, [0, 0, 0, 1, 2], [0] * 5, [1, 2, 0, 1, 2],
-                   [-1.0, -1.0, -5.0, -1.0, -1.0], [1, 1, 2, 1, 1])
+    model = _model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
+                   [-1.0, -1.0, -5.0, -1.0, -1.0, -5.0], [1, 1, 2, 1, 1, 1])
     loc = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True)
     ib, state, sb, sm = _filter(loc, 3)
 
@@ -263,8 +263,11 @@ def test_a_committed_hypothesis_follows_its_most_believed_successor():
     assert sparse_follow(0, 0, -5.0, 1, sb, sm) == -1  # the bump's successor 0 is not tracked
     believe({0: 1.0})
     assert sparse_follow(0, 0, -5.0, 1, sb, sm) == 0
+    believe({1: 0.7, 2: 0.3})
     assert sparse_follow(0, 0, 3.0, 1, sb, sm) == -1  # a reward the model never gives
-    assert sparse_follow(-1, 0, -1.0, 1, sb, sm) == -1
+    believe({0: 0.4, 1: 0.3, 2: 0.3})
+    assert sparse_follow(-1, 0, -1.0, 1, sb, sm) == -1  # no hypothesis: nothing to follow
+    assert sparse_follow(-1, 0, -5.0, 1, sb, sm) == -1
     out = np.zeros(1)
     believe({2: 0.25, 0: 0.5})
     sb.lam[0] = 0.25  # the floor: the prior's cumulative weights 1/3, 2/3, 1
@@ -272,6 +275,61 @@ def test_a_committed_hypothesis_follows_its_most_believed_successor():
         assert sparse_pick(sb, ib, u) == want
         sparse_sample(sb, ib, out, u)
         assert out[0] == ib.src_q[want, 0]
+
+
+def test_the_draw_at_the_edges():
+    """Rounding that leaves ``u`` beyond the tracked mass with no floor gives the last
+    tracked state; a draw from the floor beyond the prior's last weight gives the last state
+    the prior covers (a state the model leads into but the source never tried has prior 0
+    and is never drawn)."""
+    model = _model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])  # state 2 never tried
+    loc = ident.localisation(model, np.array([[1.0], [2.0], [3.0]]), sparse=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert list(ib.prior) == [0.5, 0.5, 0.0]
+    sb.x[:2], sb.w[:2], sb.mark[[1, 0]], sb.n[0], sb.lam[0] = [1, 0], [0.45, 0.45], [0, 1], 2, 0.0
+    assert sparse_pick(sb, ib, 0.95) == 0  # the tracked mass sums to 0.9 < u, no floor
+    sb.n[0], sb.mark[[0, 1]], sb.lam[0] = 0, -1, 1.0
+    assert sparse_pick(sb, ib, 0.999999999) == 1
+    assert sparse_pick(sb, ib, 1.5) == 1  # beyond the cumulative weights: not state 2
+
+
+def test_a_state_outside_the_prior_gets_no_evidence_and_no_promotion():
+    """State 2 is reached (0 -> 2) but never tried: prior 0, where E is undefined. Its
+    counts give it no evidence (E = 1) and are never promoted from the floor; the prior's
+    states' are."""
+    model = _model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])
+    loc = ident.localisation(model, np.zeros((3, 1)), eps=0.1, c0=1.0, sparse=True, prune=0.0,
+                             expand=0.99)
+    ib, state, sb, sm = _filter(loc, 2)
+    state.belief[1] = [0.0, 3.0, 5.0]  # id 1: counts on 1 and on the untried 2
+    state.belief_tot[1], state.smax[1] = 8.0, 5.0
+    sparse_start(0, sb, sm)  # id 0, nothing counted: the prior (0.5, 0.5), expanded
+    # 0 -> 2 and 1 -> 0 (reward -1): w = (1 - eps) 0.5 = 0.45 on 2 and on 0, floor eps = 0.1.
+    # Emission of id 1 (floor count 0): 2 is outside the prior (E = 1) and 0 has no count
+    # (E = 1); the floor's mass 0.1 (1 + 8 / c0) = 0.9 holds 0.1 * 3 / c0 = 0.3 on state 1,
+    # promoted, and nothing on 2; total 1.8.
+    sparse_step(0, -1.0, 1, 1, sb, sm)
+    assert _listed(sb) == pytest.approx({2: 0.25, 0: 0.25, 1: 0.3 / 1.8})
+    assert list(sb.x[:3]) == [2, 0, 1] and sb.lam[0] == pytest.approx(0.6 / 1.8)
+
+
+def test_an_overflowing_emission_falls_back_to_the_prior():
+    """Counts that overflow the evidence (c0 tiny): the belief is the prior, all floor, mass
+    one (then expanded onto the prior's support)."""
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    loc = ident.localisation(model, np.zeros((2, 1)), c0=1e-320, sparse=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    state.belief[1] = [1e300, 1e300]
+    state.belief_tot[1], state.smax[1] = 2e300, 1e300
+    sparse_start(0, sb, sm)
+    sparse_step(0, -1.0, 1, 1, sb, sm)
+    assert _listed(sb) == {0: 0.5, 1: 0.5} and sb.lam[0] == 0.0
+    ref = SparseFilter(loc, loc.start_state(2, 1), Counter())
+    ref.state.belief[1] = [1e300, 1e300]
+    ref.state.belief_tot[1], ref.state.smax[1] = 2e300, 1e300
+    ref.start(0)
+    ref.step(0, -1.0, 1)
+    assert ref.events["emission-fallback"] == 1 and ref.w == {0: 0.5, 1: 0.5}
 
 
 def test_bad_options_are_refused():

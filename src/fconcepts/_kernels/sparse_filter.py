@@ -85,16 +85,6 @@ def sparse_clear(sb):
 
 
 @nb.njit(cache=True, _nrt=False)
-def sparse_point(sb, x):
-    """The point mass on source state ``x`` (oracle-state's belief)."""
-    sparse_clear(sb)
-    sb.x[0] = x
-    sb.w[0] = 1.0
-    sb.mark[x] = 0
-    sb.n[0] = 1
-
-
-@nb.njit(cache=True, _nrt=False)
 def _add(sb, x, v):
     """``w(x) += v``, appending ``x`` to the tracked list if it is not on it."""
     i = sb.mark[x]
