@@ -178,7 +178,11 @@ rng_state = kernel_state  # a seed's xoshiro256** state (fconcepts.seeding owns 
 
 def world_bundle(world: FiniteWorld) -> kb.World:
     """The kernel's :class:`~fconcepts._kernels.bundles.World` of a finite world (its outcome
-    tables, ``WORLD_TABLES``, and which outcomes count as success)."""
+    tables, ``WORLD_TABLES``, and which outcomes count as success); a world stepped by its
+    own kernel gives its bundle itself (``world.stepped_bundle()``, e.g. Mountain Car's)."""
+    stepped = getattr(world, "stepped_bundle", None)
+    if stepped is not None:
+        return stepped()
     return kb.World(WORLD_TABLES, int(world.n_actions), world.offsets, world.prob,
                     world.next_state, world.reward, world.terminal, np.cumsum(world.start),
                     world.success_outcomes)

@@ -41,12 +41,18 @@ from fconcepts._kernels.advice import HANDOVER_OFF, LEVEL_PAPER, QUERY_OWN
 from fconcepts._kernels.identification import IDENT_NONE
 
 
+_NO_FLOATS = np.zeros(0)
+_NO_FLOATS.setflags(write=False)
+
+
 class World(NamedTuple):
     """A world the kernels step through :mod:`fconcepts._kernels.world`.
 
-    ``kind`` selects how: ``WORLD_TABLES`` samples the flat outcome lists below (SPEC 1). A
-    world stepped by its own kernel (Mountain Car) adds its kind and its float parameters as
-    new fields; see :mod:`fconcepts._kernels.world`.
+    ``kind`` selects how: ``WORLD_TABLES`` samples the flat outcome lists below (SPEC 1);
+    ``WORLD_STEPPED`` (Mountain Car, SPEC 9) integrates its equations on the float state with
+    ``params`` and numbers the cell it reaches by ``pos_edges`` and ``vel_edges``; its outcome
+    lists are a sampled model of it, read only to count outcomes. See
+    :mod:`fconcepts._kernels.world`. The last three fields are empty for the tables kind.
     """
 
     kind: int  # WORLD_TABLES
@@ -60,6 +66,14 @@ class World(NamedTuple):
     # (K,) bool: the outcome counts as success, the goal reached (FiniteWorld.success;
     # the terminal flags where the world gives no predicate); read by goal_reached
     success: np.ndarray
+    # WORLD_STEPPED: force, gravity, min/max position, max speed, goal position, goal
+    # velocity, start low/high (fconcepts._kernels.world.P_*)
+    params: np.ndarray = _NO_FLOATS
+    # WORLD_STEPPED: the sorted inner edges of the world's cells along position and velocity;
+    # cell (i, j) of a state (i, j the number of edges <= its position, velocity) is world
+    # state i * (len(vel_edges) + 1) + j
+    pos_edges: np.ndarray = _NO_FLOATS
+    vel_edges: np.ndarray = _NO_FLOATS
 
 
 class Sensor(NamedTuple):

@@ -250,7 +250,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 U[s, a] = m2[s, a] / (n - 1) / (K * n + 1.0)
             else:
                 U[s, a] = U0
-            if count_outcomes:
+            if count_outcomes and k >= 0:  # k < 0: a stepped world's model lacks it
                 outcome_counts[k] += 1
             if signature:
                 rsum[s, a] += r
