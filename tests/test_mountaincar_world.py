@@ -9,9 +9,9 @@ from fconcepts._kernels.mountaincar import trajectory
 from fconcepts.learning import QLearner, world_bundle
 from fconcepts.worlds.mountaincar import (
     PARAMS,
+    model_error,
     mountaincar_case,
     mountaincar_world,
-    model_error,
 )
 
 

@@ -40,7 +40,6 @@ import numpy as np
 from fconcepts._kernels.advice import HANDOVER_OFF, LEVEL_PAPER, QUERY_OWN
 from fconcepts._kernels.identification import IDENT_NONE
 
-
 _NO_FLOATS = np.zeros(0)
 _NO_FLOATS.setflags(write=False)
 

@@ -37,8 +37,9 @@ into ``xs[0]``, sets ``xs[1] = 0`` and returns an integer state of its choosing 
 goal, -1)``: its outcome index is -1, so outcome counting (the source's tabular model) is off
 for it, and :func:`goal_reached` gets its own branch (``xs[0] >= goal``). A sensor kind
 ``SENSOR_GRID`` with its bin edges as a new :class:`Sensor` field reads ``xs`` in
-:func:`sense` (not needed in the end: every sensor's edges are among the world's cell edges,
-so a table over ``s_w`` is exact). The learner loop, the roll-outs and their signatures do not change.
+:func:`sense` (not needed in the end: every sensor's edges are among the world's cell
+edges, so a table over ``s_w`` is exact). The learner loop, the roll-outs and their
+signatures do not change.
 Anything indexed by an integer world state (pi-reuse, oracle queries, advice scoring) reads
 ``s_w`` and must be given arrays of that kind's integer states, or stay off.
 """

@@ -138,12 +138,11 @@ def height_edges(n_height: int) -> tuple[np.ndarray, np.ndarray]:
     """The position edges where the height crosses one of ``n_height - 1`` equally spaced
     levels between its least and largest value on the track, and the height bin of each
     position interval between them."""
-    x_low = -np.pi / 6  # sin(3 x) = -1: the valley's bottom
     h_lo, h_hi = 0.1, float(max(height(MIN_POSITION), height(MAX_POSITION)))
     levels = h_lo + (h_hi - h_lo) * np.arange(1, n_height) / n_height
     s = (levels - 0.55) / 0.45  # sin(3 x) = s, 3 x in [-3.6, 1.8]
-    left = (-np.pi - np.arcsin(s)) / 3  # the left slope, x in [-1.2, x_low]
-    right = np.arcsin(s) / 3  # the right slope, x in [x_low, 0.6]
+    left = (-np.pi - np.arcsin(s)) / 3  # the left slope, x in [-1.2, -pi / 6]
+    right = np.arcsin(s) / 3  # the right slope, x in [-pi / 6, 0.6]
     edges = np.concatenate([left[left > MIN_POSITION], right[right < MAX_POSITION]])
     edges = np.unique(edges)
     mids = np.concatenate([[MIN_POSITION], edges, [MAX_POSITION]])
@@ -197,6 +196,8 @@ def relation(a_cells: np.ndarray, b_cells: np.ndarray, visits: np.ndarray, a: st
         Each cell's id by sensor a and by sensor b (:meth:`AxisSensor.over_cells`).
     visits : ndarray of shape (n_cells,)
         The weight of each cell (its visits); unvisited cells are left out.
+    a, b : str
+        The sensors' names, for the report.
     """
     visits = np.asarray(visits, dtype=np.float64)
     require(visits.shape == a_cells.shape == b_cells.shape,
