@@ -46,6 +46,11 @@ BUILTIN = {
     "gridworld": "fconcepts.worlds.gridworld:CASE",
     "taxi": "fconcepts.worlds.taxi:CASE",
 }
+#: Built-in cases beyond the paper's (SPEC 9), known by name like :data:`BUILTIN` but not run
+#: by ``all`` (the paper's case studies, :func:`builtin_names`).
+BEYOND_PAPER = {
+    "mountaincar": "fconcepts.worlds.mountaincar:CASE",
+}
 #: The built-in cases' Gymnasium envs, id -> entry point, as their records' ``env_id`` and
 #: ``env_entry_point`` say (a test checks): ``import fconcepts`` registers them from here, so
 #: that it imports no world module.
@@ -314,8 +319,8 @@ def get(name: str | Case) -> Case:
     require(isinstance(name, str) and name != "", f"a case is named by a string, got {name!r}")
     if name in _REGISTRY:
         return _REGISTRY[name]
-    if name in BUILTIN:
-        return register(_import(BUILTIN[name], f"case {name!r}"))
+    if name in BUILTIN or name in BEYOND_PAPER:
+        return register(_import({**BUILTIN, **BEYOND_PAPER}[name], f"case {name!r}"))
     if ":" in name:
         case = _import(name, f"case {name!r}")
         _REGISTRY[name] = case
@@ -334,7 +339,7 @@ def get(name: str | Case) -> Case:
 def names() -> tuple[str, ...]:
     """The names :func:`get` knows without a module path: built-in, registered, installed."""
     registered = [k for k in _REGISTRY if ":" not in k]  # not the module:name ones loaded
-    return tuple(dict.fromkeys([*BUILTIN, *registered, *_entry_points()]))
+    return tuple(dict.fromkeys([*BUILTIN, *BEYOND_PAPER, *registered, *_entry_points()]))
 
 
 def builtin_names() -> tuple[str, ...]:

@@ -257,3 +257,85 @@ def model_matrix(world: MountainCarWorld):
     cols = np.where(world.terminal, world.n_states, world.next_state)
     return sp.csr_matrix((world.prob, (rows, cols)),
                          shape=(world.n_states * world.n_actions, world.n_states + 1))
+
+
+# -- the case study (registered in fconcepts.cases.BEYOND_PAPER) -----------------------------
+
+def _car_of(state: int, source_bins: int = 20, model_cells: int = 60, model_samples: int = 4,
+            **_) -> tuple[float, float]:
+    w = mountaincar_world(int(source_bins), int(model_cells), int(model_samples))
+    x, v = w.cell_centres()
+    return float(x[state]), float(v[state])
+
+
+def _text(state: int | None = None, sensor: str = "grid", source_bins: int = 20,
+          model_cells: int = 60, model_samples: int = 4) -> str:
+    w = mountaincar_world(int(source_bins), int(model_cells), int(model_samples))
+    s = sensors(int(source_bins))
+    lines = [f"Gymnasium's MountainCar-v0 car: position [-1.2, 0.6], velocity [-0.07, 0.07], "
+             f"goal position >= 0.5; {w.shape[0]} x {w.shape[1]} cells (every sensor's edges "
+             f"and a {model_cells} x {model_cells} grid), sampled model {model_samples} x "
+             f"{model_samples} points per cell",
+             f"source sensor: {s['source'].name} ({s['source'].n_ids} ids); target sensor: "
+             f"{s[sensor].name} ({s[sensor].n_ids} ids)"]
+    if state is not None:
+        bp, bv = w.cell_bounds()
+        i, j = divmod(int(state), w.shape[1])
+        lines.append(f"cell {state}: position [{bp[i]:.4f}, {bp[i + 1]:.4f}), velocity "
+                     f"[{bv[j]:.5f}, {bv[j + 1]:.5f})")
+    return "\n".join(lines)
+
+
+def _draw_world(state: int, ax, **kwargs):
+    from fconcepts.worlds.mountaincar_render import draw_hill
+
+    return draw_hill(*_car_of(state, **kwargs), ax)
+
+
+def _draw_view(state: int, ax, sensor: str = "grid", source_bins: int = 20, **kwargs):
+    from fconcepts.worlds.mountaincar_render import draw_sensor
+
+    x, v = _car_of(state, source_bins, **kwargs)
+    return draw_sensor(sensors(int(source_bins))[sensor], x, v, ax)
+
+
+def _default_state(source_bins: int = 20, model_cells: int = 60, model_samples: int = 4,
+                   **_) -> int:
+    w = mountaincar_world(int(source_bins), int(model_cells), int(model_samples))
+    return int(w.cell_of(-0.5, 0.0))
+
+
+def _case():
+    from fconcepts.cases import Case, CaseOption, Drawing
+    from fconcepts.learning import LearnerConfig
+
+    return Case(
+        name="mountaincar",
+        description="beyond the paper (SPEC 9): Gymnasium's MountainCar-v0 car, two agents "
+                    "with different discretisations",
+        title="Mountain Car",
+        build=mountaincar_case,
+        options={"sensor": CaseOption("the target's sensor: 'grid' (17 x 23 shifted by half a "
+                                      "cell) or 'physical' (height, speed, direction binned)",
+                                      choices=TARGET_SENSORS),
+                 "source_bins": CaseOption("the source's grid is source_bins x source_bins",
+                                           kind="int"),
+                 "model_cells": CaseOption("the sampled model's fine grid, cells per axis",
+                                           kind="int"),
+                 "model_samples": CaseOption("the sampled model's points per cell and axis",
+                                             kind="int")},
+        # from about the number of points (289 on development source seed 1) down to one
+        thresholds=(0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5,
+                    1.0),
+        source_episodes=10000,
+        # gamma 0.99: a good policy needs 100-170 steps, and 0.9 ** 120 = 3e-6 hides the goal
+        # (the source does not learn it at 0.9); alpha, K, U0 and the temperature the paper's
+        learner=LearnerConfig(gamma=0.99, max_steps=1000),
+        action_names=ACTION_NAMES,
+        text=_text,
+        draw=Drawing(world=_draw_world, view=_draw_view, default_state=_default_state),
+        concept_figures=True,
+    )
+
+
+CASE = _case()
