@@ -181,6 +181,10 @@ class Case:
         (:func:`register_envs`).
     env_entry_point : str, optional
         ``"module:Class"`` of its env; None: :data:`GENERIC_ENV` over this record.
+    checks : callable, optional
+        ``checks(result, world, perceptions) -> list of str``: the case's own checks after
+        the runs (markdown lines), written to ``checks.md`` and appended to ``report.md`` by
+        :func:`fconcepts.reproduce.run_case` (when it draws figures); None: none.
     """
 
     name: str
@@ -201,6 +205,7 @@ class Case:
     concept_figures: bool = False
     env_id: str | None = None
     env_entry_point: str | None = None
+    checks: Callable[..., list[str]] | None = None
 
     def __post_init__(self) -> None:
         require(isinstance(self.name, str) and self.name and ":" not in self.name,

@@ -305,6 +305,12 @@ def _default_state(source_bins: int = 20, model_cells: int = 60, model_samples: 
     return int(w.cell_of(-0.5, 0.0))
 
 
+def _checks(result, world, perceptions) -> list[str]:
+    from fconcepts.worlds.mountaincar_checks import checks
+
+    return checks(result, world, perceptions)
+
+
 def _case():
     from fconcepts.cases import Case, CaseOption, Drawing
     from fconcepts.learning import LearnerConfig
@@ -335,6 +341,7 @@ def _case():
         text=_text,
         draw=Drawing(world=_draw_world, view=_draw_view, default_state=_default_state),
         concept_figures=True,
+        checks=_checks,
     )
 
 
