@@ -182,9 +182,10 @@ class Case:
     env_entry_point : str, optional
         ``"module:Class"`` of its env; None: :data:`GENERIC_ENV` over this record.
     checks : callable, optional
-        ``checks(result, world, perceptions) -> list of str``: the case's own checks after
-        the runs (markdown lines), written to ``checks.md`` and appended to ``report.md`` by
-        :func:`fconcepts.reproduce.run_case` (when it draws figures); None: none.
+        ``checks(result, world, perceptions, jobs=1) -> list of str``: the case's own checks
+        after the runs (markdown lines; ``jobs``: the processes it may use), written to
+        ``checks.md`` and appended to ``report.md`` by :func:`fconcepts.reproduce.run_case`
+        (when it draws figures); None: none.
     """
 
     name: str

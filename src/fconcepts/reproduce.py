@@ -221,7 +221,7 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
 
     write_report(result, world, perceptions, figures=figures)
     if cfg.spec.checks is not None and (figures if checks is None else checks):
-        lines = cfg.spec.checks(result, world, perceptions)
+        lines = cfg.spec.checks(result, world, perceptions, jobs=jobs)
         atomic_write_text(folder / "checks.md", "\n".join(lines) + "\n")
         report = folder / "report.md"
         atomic_write_text(report, report.read_text() + "\n" + "\n".join(lines) + "\n")

@@ -305,10 +305,10 @@ def _default_state(source_bins: int = 20, model_cells: int = 60, model_samples: 
     return int(w.cell_of(-0.5, 0.0))
 
 
-def _checks(result, world, perceptions) -> list[str]:
+def _checks(result, world, perceptions, jobs: int = 1) -> list[str]:
     from fconcepts.worlds.mountaincar_checks import checks
 
-    return checks(result, world, perceptions)
+    return checks(result, world, perceptions, jobs)
 
 
 def _case():

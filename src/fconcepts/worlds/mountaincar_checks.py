@@ -17,6 +17,8 @@ last temperature), ``VISIT_EPISODES`` episodes from the source's check seed.
 
 from __future__ import annotations
 
+import multiprocessing as mp
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -123,22 +125,35 @@ def _rerun(cfg, ctx, result, cond: str, k: int) -> np.ndarray:
     return agent.Q
 
 
-def gym_sample(result, world, perceptions, ctx, target: AxisSensor,
-               n_runs: int = GYM_RUNS, episodes: int = GYM_EPISODES) -> dict[str, np.ndarray]:
+_SHARED: dict = {}  # what the forked workers of gym_sample read (set before forking)
+
+
+def _gym_task(task: tuple[str, int]) -> tuple[float, float]:
+    cond, k = task
+    sh = _SHARED
+    q = _rerun(sh["cfg"], sh["ctx"], sh["result"], cond, k)
+    seed = int(seeding.named(sh["cfg"].seeds.run(k), "gymnasium").generate_state(1)[0])
+    return greedy_in_gymnasium(sensor_env(sh["target"]), q, sh["episodes"], seed)
+
+
+def gym_sample(result, ctx, target: AxisSensor, n_runs: int = GYM_RUNS,
+               episodes: int = GYM_EPISODES, jobs: int = 1) -> dict[str, np.ndarray]:
     """Per condition, (success rate, mean steps) in Gymnasium of the sampled runs' final
-    greedy policies, shape (n_sampled, 2)."""
+    greedy policies, shape (n_sampled, 2); ``jobs`` processes (forked)."""
     cfg = result.config
     ks = np.unique(np.linspace(0, cfg.runs - 1, min(n_runs, cfg.runs)).astype(int))
-    env = sensor_env(target)
-    out = {}
-    for cond in cfg.conditions:
-        rows = []
-        for k in ks:
-            q = _rerun(cfg, ctx, result, cond, int(k))
-            seed = int(seeding.named(cfg.seeds.run(int(k)), "gymnasium").generate_state(1)[0])
-            rows.append(greedy_in_gymnasium(env, q, episodes, seed))
-        out[cond] = np.array(rows)
-    return out
+    tasks = [(cond, int(k)) for cond in cfg.conditions for k in ks]
+    _SHARED.update(cfg=cfg, ctx=ctx, result=result, target=target, episodes=episodes)
+    try:
+        if jobs > 1 and len(tasks) > 1 and "fork" in mp.get_all_start_methods():
+            with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
+                rows = pool.map(_gym_task, tasks, chunksize=1)
+        else:
+            rows = [_gym_task(t) for t in tasks]
+    finally:
+        _SHARED.clear()
+    return {cond: np.array(rows[i * ks.size:(i + 1) * ks.size])
+            for i, cond in enumerate(cfg.conditions)}
 
 
 def _interval(d: np.ndarray, seed: int) -> tuple[float, float]:
@@ -165,8 +180,9 @@ def gym_lines(sample: dict[str, np.ndarray], seed: int) -> list[str]:
     return lines
 
 
-def checks(result, world, perceptions) -> list[str]:
-    """The case's checks as markdown lines (the ``Case.checks`` hook)."""
+def checks(result, world, perceptions, jobs: int = 1) -> list[str]:
+    """The case's checks as markdown lines (the ``Case.checks`` hook), the Gymnasium check
+    on ``jobs`` processes."""
     from fconcepts.experiments import case_context
 
     cfg = result.config
@@ -190,11 +206,12 @@ def checks(result, world, perceptions) -> list[str]:
              "", *sensor_lines(world, all_s, w), ""]
     ctx = case_context(cfg, world, perceptions, result.source)
     target = as_agent(all_s[opts["sensor"]], world, perceptions["target"].percept)
-    sample = gym_sample(result, world, perceptions, ctx, target)
+    sample = gym_sample(result, ctx, target, episodes=cfg.greedy_episodes, jobs=jobs)
     n = next(iter(sample.values())).shape[0]
     lines += [f"Final greedy policies in Gymnasium's `MountainCar-v0` (200-step limit), "
               f"{n} runs of each condition (evenly spaced run indices, rerun from their seeds "
-              f"and checked equal to the stored runs), {GYM_EPISODES} episodes each:", "",
+              f"and checked equal to the stored runs), {cfg.greedy_episodes} episodes each:",
+              "",
               *gym_lines(sample, cfg.seeds.bootstrap()), ""]
     lines += ["Value iteration (gamma "
               f"{cfg.learner.gamma:g}) on each sensor's empirical model (its cells mixed by "
@@ -205,11 +222,12 @@ def checks(result, world, perceptions) -> list[str]:
     for k, s in all_s.items():
         ids = s.over_cells(world.pos_edges, world.vel_edges)
         q = value_iteration(sensor_model(world, ids, w), cfg.learner.gamma)
-        rate, steps = greedy_in_gymnasium(sensor_env(s), q, GYM_EPISODES, seed)
+        rate, steps = greedy_in_gymnasium(sensor_env(s), q, cfg.greedy_episodes, seed)
         lines.append(f"| {k}: {s.name} | {rate:.3f} | {steps:.1f} |")
     q_cells = world.value_iteration(cfg.learner.gamma)
     cell_sensor = AxisSensor("the model's cells", world.pos_edges, world.vel_edges,
                              np.arange(world.n_states).reshape(world.shape))
-    rate, steps = greedy_in_gymnasium(sensor_env(cell_sensor), q_cells, GYM_EPISODES, seed)
+    rate, steps = greedy_in_gymnasium(sensor_env(cell_sensor), q_cells, cfg.greedy_episodes,
+                                      seed)
     lines.append(f"| the model's own cells ({world.n_states}) | {rate:.3f} | {steps:.1f} |")
     return lines
