@@ -180,6 +180,19 @@ def gym_lines(sample: dict[str, np.ndarray], seed: int) -> list[str]:
     return lines
 
 
+def _plane_figure(result, source: AxisSensor) -> list[str]:
+    """``concepts_plane.png`` (and PDF): the concepts over the plane, a few levels."""
+    from fconcepts.io import atomic_save_figure
+    from fconcepts.worlds.mountaincar_render import concepts_plane
+
+    fig = concepts_plane(result.source.hierarchy, source)
+    for ext in ("png", "pdf"):
+        atomic_save_figure(fig, result.folder / f"concepts_plane.{ext}")
+    return ["The source's concepts over the (position, velocity) plane, each of its cells "
+            "coloured by its concept (white: no functional point):", "",
+            "![concepts_plane](concepts_plane.png)", ""]
+
+
 def checks(result, world, perceptions, jobs: int = 1) -> list[str]:
     """The case's checks as markdown lines (the ``Case.checks`` hook), the Gymnasium check
     on ``jobs`` processes."""
@@ -208,6 +221,7 @@ def checks(result, world, perceptions, jobs: int = 1) -> list[str]:
     target = as_agent(all_s[opts["sensor"]], world, perceptions["target"].percept)
     sample = gym_sample(result, ctx, target, episodes=cfg.greedy_episodes, jobs=jobs)
     n = next(iter(sample.values())).shape[0]
+    lines += _plane_figure(result, all_s["source"])
     lines += [f"Final greedy policies in Gymnasium's `MountainCar-v0` (200-step limit), "
               f"{n} runs of each condition (evenly spaced run indices, rerun from their seeds "
               f"and checked equal to the stored runs), {cfg.greedy_episodes} episodes each:",

@@ -55,8 +55,9 @@ def draw_sensor(sensor: AxisSensor, position: float | None = None,
     bv = np.concatenate([[-MAX_SPEED], sensor.vel_edges, [MAX_SPEED]])
     if values is None:  # the ids, in the colour map's 20 colours (neighbours differ)
         vals, lim = sensor.ids % 20, {"vmin": 0, "vmax": 19}
-    else:
-        vals, lim = np.asarray(values)[sensor.ids], {}
+    else:  # categorical values below 20 keep the colour map's colours
+        vals = np.asarray(values, dtype=float)[sensor.ids]
+        lim = {"vmin": 0, "vmax": 19} if np.nanmax(vals) < 20 else {}
     ax.pcolormesh(bp, bv, vals.T, cmap=cmap, shading="flat", edgecolors="0.85", lw=0.2, **lim)
     if position is not None:
         ax.plot([position], [velocity], "x", color="black", ms=9, mew=2)
@@ -66,3 +67,48 @@ def draw_sensor(sensor: AxisSensor, position: float | None = None,
     ax.set_xlabel("position")
     ax.set_ylabel("velocity")
     return ax
+
+
+def chosen_levels(counts: list[int], n: int = 4) -> list[int]:
+    """Up to ``n`` levels (1-based) to draw: level 1 and the first levels with at most 40,
+    12 and 4 concepts (each once)."""
+    out = [1]
+    for cap in (40, 12, 4):
+        lev = next((i + 1 for i, c in enumerate(counts) if c <= cap), None)
+        if lev is not None and lev not in out:
+            out.append(lev)
+    return out[:n]
+
+
+def concepts_plane(hierarchy: Any, sensor: AxisSensor, levels: list[int] | None = None) -> Any:
+    """The source's concepts over the (position, velocity) plane: each cell of the source's
+    sensor coloured by its concept (white: no functional point), one panel per level.
+
+    Parameters
+    ----------
+    hierarchy : Hierarchy
+        The source's hierarchy; a concept's ``states`` are the source's ids.
+    sensor : AxisSensor
+        The source's sensor (its ids are the hierarchy's states).
+    levels : list of int, optional
+        The levels drawn (default :func:`chosen_levels`).
+
+    Returns
+    -------
+    matplotlib Figure
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    counts = [len(lev.concepts) for lev in hierarchy.levels]
+    levels = levels or chosen_levels(counts)
+    fig = Figure(figsize=(3.6 * len(levels), 3.4), dpi=100)
+    FigureCanvasAgg(fig)
+    for ax, lev in zip(fig.subplots(1, len(levels), squeeze=False)[0], levels, strict=True):
+        vals = np.full(sensor.n_ids, np.nan)
+        for c in hierarchy.levels[lev - 1].concepts:
+            vals[np.asarray(c.states, dtype=np.int64)] = c.id % 20
+        draw_sensor(sensor, ax=ax, values=vals)
+        ax.set_title(f"level {lev}: {counts[lev - 1]} concepts", fontsize=9)
+    fig.tight_layout()
+    return fig
