@@ -335,8 +335,12 @@ def _case():
                     1.0),
         source_episodes=10000,
         # gamma 0.99: a good policy needs 100-170 steps, and 0.9 ** 120 = 3e-6 hides the goal
-        # (the source does not learn it at 0.9); alpha, K, U0 and the temperature the paper's
-        learner=LearnerConfig(gamma=0.99, max_steps=1000),
+        # (the source does not learn it at 0.9). max_steps 20000: a learner's first episodes
+        # take about 10000 steps, so the paper's cap of 1000 cut all of the first ten (and 36 %
+        # of all episodes), and early-episode figures would compare the cap, not learners;
+        # 0.1 % are cut at 20000. alpha, K, U0 and the temperature: the paper's. Chosen on
+        # development seeds (docs/mountaincar.md).
+        learner=LearnerConfig(gamma=0.99, max_steps=20000),
         action_names=ACTION_NAMES,
         text=_text,
         draw=Drawing(world=_draw_world, view=_draw_view, default_state=_default_state),
