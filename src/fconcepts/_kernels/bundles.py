@@ -40,9 +40,6 @@ import numpy as np
 from fconcepts._kernels.advice import HANDOVER_OFF, LEVEL_PAPER, QUERY_OWN
 from fconcepts._kernels.identification import IDENT_NONE
 
-_NO_FLOATS = np.zeros(0)
-_NO_FLOATS.setflags(write=False)
-
 
 class World(NamedTuple):
     """A world the kernels step through :mod:`fconcepts._kernels.world`.
@@ -67,12 +64,12 @@ class World(NamedTuple):
     success: np.ndarray
     # WORLD_STEPPED: force, gravity, min/max position, max speed, goal position, goal
     # velocity, start low/high (fconcepts._kernels.world.P_*)
-    params: np.ndarray = _NO_FLOATS
+    params: np.ndarray = np.zeros(0)
     # WORLD_STEPPED: the sorted inner edges of the world's cells along position and velocity;
     # cell (i, j) of a state (i, j the number of edges <= its position, velocity) is world
     # state i * (len(vel_edges) + 1) + j
-    pos_edges: np.ndarray = _NO_FLOATS
-    vel_edges: np.ndarray = _NO_FLOATS
+    pos_edges: np.ndarray = np.zeros(0)
+    vel_edges: np.ndarray = np.zeros(0)
 
 
 class Sensor(NamedTuple):
