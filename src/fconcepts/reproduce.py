@@ -173,11 +173,8 @@ def _normalised(protocol: dict) -> dict:
 
 
 def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = False,
-             stream: TextIO | None = None, figures: bool = True,
-             checks: bool | None = None) -> CaseResult:
-    """Run the full protocol of ``cfg`` into ``out/<case>``; return the results. ``checks``
-    (default: ``figures``) runs the case's own checks (``Case.checks``) into ``checks.md``
-    and the report."""
+             stream: TextIO | None = None, figures: bool = True) -> CaseResult:
+    """Run the full protocol of ``cfg`` into ``out/<case>``; return the results."""
     from fconcepts.concept_files import save_hierarchy
 
     t0 = time.perf_counter()
@@ -220,7 +217,7 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     from fconcepts.report import write_report
 
     write_report(result, world, perceptions, figures=figures)
-    if cfg.spec.checks is not None and (figures if checks is None else checks):
+    if cfg.spec.checks is not None and figures:  # the case's own checks (Case.checks)
         lines = cfg.spec.checks(result, world, perceptions, jobs=jobs)
         atomic_write_text(folder / "checks.md", "\n".join(lines) + "\n")
         report = folder / "report.md"
