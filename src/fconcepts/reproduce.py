@@ -219,6 +219,11 @@ def run_case(cfg: ProtocolConfig, out: Path, jobs: int = 1, overwrite: bool = Fa
     from fconcepts.report import write_report
 
     write_report(result, world, perceptions, figures=figures)
+    if cfg.spec.checks is not None and figures:  # the case's own checks (Case.checks)
+        lines = cfg.spec.checks(result, world, perceptions, jobs=jobs)
+        atomic_write_text(folder / "checks.md", "\n".join(lines) + "\n")
+        report = folder / "report.md"
+        atomic_write_text(report, report.read_text() + "\n" + "\n".join(lines) + "\n")
     return result
 
 
