@@ -51,6 +51,11 @@ class SparseFilter:
 
     # -- the filter -------------------------------------------------------------------------
 
+    def _reward_class(self, r: float) -> int:
+        """The class of reward ``r`` among the model's distinct rewards, -1 if none."""
+        return next((k for k in reversed(range(len(self.rew)))
+                     if abs(self.rew[k] - r) <= REWARD_TOL), -1)
+
     def start(self, s: int) -> None:
         """The belief at an episode's first id ``s``: all floor, times the emission of ``s``."""
         self.w, self.lam = {}, 1.0
@@ -58,10 +63,7 @@ class SparseFilter:
 
     def step(self, a: int, r: float, s2: int) -> None:
         """After action ``a``, reward ``r`` and the non-final next id ``s2``."""
-        c = -1
-        for k, v in enumerate(self.rew):
-            if abs(v - r) <= REWARD_TOL:
-                c = k
+        c = self._reward_class(r)
         pred: dict[int, float] = {}
         total, lam = 0.0, 0.0
         if c >= 0:
@@ -166,10 +168,7 @@ class SparseFilter:
         """The committed hypothesis ``h`` after action ``a`` and reward ``r``: its successor
         in the model (outcomes of the reward's class) that the filter believes most, the
         first of equal ones; -1 if none is tracked."""
-        c = -1
-        for k, v in enumerate(self.rew):
-            if abs(v - r) <= REWARD_TOL:
-                c = k
+        c = self._reward_class(r)
         if c < 0 or h < 0:
             return -1
         row = (c * self.m + a) * len(self.prior) + h

@@ -165,6 +165,17 @@ def _emit_and_record(s, sb, sm):
 
 
 @nb.njit(cache=True, _nrt=False)
+def _reward_class(rew, r):
+    """The class of reward ``r`` among the model's distinct rewards ``rew`` (the last that
+    matches; they are more than twice the tolerance apart), -1 if none matches."""
+    c = -1
+    for k in range(rew.shape[0]):
+        if abs(rew[k] - r) <= REWARD_TOL:
+            c = k
+    return c
+
+
+@nb.njit(cache=True, _nrt=False)
 def sparse_start(s, sb, sm):
     """The belief at an episode's first id ``s``: the prior (all floor) times the emission."""
     sparse_clear(sb)
@@ -176,11 +187,7 @@ def sparse_start(s, sb, sm):
 def sparse_step(a, r, s2, m, sb, sm):
     """One step of the sparse filter, in place: action ``a`` (of ``m``), reward ``r``, next
     (non-final) id ``s2``."""
-    rew = sm.rew
-    c = -1
-    for k in range(rew.shape[0]):
-        if abs(rew[k] - r) <= REWARD_TOL:
-            c = k
+    c = _reward_class(sm.rew, r)
     n = sb.n[0]
     nn = 0
     total = 0.0
@@ -313,11 +320,7 @@ def sparse_follow(h, a, r, m, sb, sm):
     believes most (the first of equal ones, in the model's order); -1 when the filter has
     ruled every one of them out (none is tracked: pruned or never predicted), or ``h`` is
     the floor's draw of a state the model gives no such successor."""
-    rew = sm.rew
-    c = -1
-    for k in range(rew.shape[0]):
-        if abs(rew[k] - r) <= REWARD_TOL:
-            c = k
+    c = _reward_class(sm.rew, r)
     if c < 0 or h < 0:
         return -1
     off, nxt = sm.cls_off, sm.cls_next
