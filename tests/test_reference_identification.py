@@ -193,6 +193,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "oracle-state": {"oracle_state"}, "oracle-state-short": {"oracle_state"},
     "count-bonus": {"bonus"}, "localisation-sparse": {"expanded"},
     "localisation-commit": {"committed", "redrawn"},
+    "localisation-commit-explore": {"committed", "handover"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},
