@@ -65,3 +65,15 @@ def test_worlds_show_png(tmp_path, capsys):
     assert "target sensor: height 8 x speed 5 x direction (80 ids)" in out
     assert "actions: 3 (push left, no push, push right)" in out
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sensitivity_runs_on_the_car(tmp_path):
+    out = tmp_path / "sens"
+    assert main(["sensitivity", "mountaincar", "--runs", "2", "--episodes", "5",
+                 "--source-episodes", "300", "--groups", "thresholds", "--jobs", "1",
+                 "--no-figures", "--out", str(out)]) == 0
+    md = (out / "mountaincar" / "sensitivity.md").read_text()
+    assert "| base | the case's defaults |" in md and md.count("| thresholds |") == 2
+    # x 0.5 and x 2 of the case's twelve thresholds: twelve levels each
+    rows = [ln for ln in md.splitlines() if ln.startswith("| thresholds |")]
+    assert len(rows[0].split("|")[3].split(",")) == 12

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fconcepts import seeding
+from fconcepts import cases, seeding
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.io import atomic_write_text
 from fconcepts.learning import LearnerConfig
@@ -51,7 +51,8 @@ def variants(base: ProtocolConfig) -> list[Variant]:
     def with_learner(**kw) -> ProtocolConfig:
         return replace(b, learner=LearnerConfig(**{**lr.to_dict(), **kw}))
 
-    out = [Variant("base", "paper defaults", b)]
+    paper = b.case in cases.builtin_names()  # a case study of the paper's, or another
+    out = [Variant("base", "paper defaults" if paper else "the case's defaults", b)]
     for f in (0.5, 2.0):
         out.append(Variant("thresholds", f"x {f:g}",
                            replace(b, thresholds=tuple(t * f for t in b.thresholds))))
