@@ -337,8 +337,12 @@ def test_bad_options_are_refused():
     q = np.zeros((2, 1))
     with pytest.raises(InputError, match="kappa = 1"):
         ident.localisation(model, q, kappa=0.5, sparse=True)
-    with pytest.raises(InputError, match="prune < expand"):
-        ident.localisation(model, q, sparse=True, prune=0.6, expand=0.5)
+    # prune is a multiple of the uniform share (1 / 2 here): 0.6 prunes below 0.3 < expand
+    assert ident.localisation(model, q, sparse=True, prune=0.6, expand=0.5).sp_prune == 0.6
+    with pytest.raises(InputError, match=r"pruning share \(prune = 1.2 times 1 / 2"):
+        ident.localisation(model, q, sparse=True, prune=1.2, expand=0.5)
+    with pytest.raises(InputError, match="prune >= 0"):
+        ident.localisation(model, q, sparse=True, prune=-0.1)
     with pytest.raises(InputError, match="sparse filter"):
         ident.localisation(model, q, commit=True)
     with pytest.raises(InputError, match="exclude each other"):

@@ -300,8 +300,8 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     if sparse:
         require(kappa == 1.0, f"the sparse filter needs kappa = 1 (its floor's closed form), "
                 f"got kappa = {kappa}; use the dense filter for another kappa")
-        require(0.0 <= prune < expand and eps < expand < 1.0,
-                f"the sparse filter needs 0 <= prune < expand < 1 and eps < expand, got prune "
+        require(prune >= 0.0 and eps < expand < 1.0,
+                f"the sparse filter needs prune >= 0, expand < 1 and eps < expand, got prune "
                 f"= {prune}, eps = {eps}, expand = {expand}")
         rew = np.unique(model.r[model.next >= 0])
         require(rew.size <= MAX_REWARD_CLASSES and bool(np.all(np.diff(rew) > 2 * REWARD_TOL)),
@@ -319,6 +319,11 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
         require(prior.shape == (model.n_states,) and bool(np.all(prior >= 0))
                 and prior.sum() > 0, "prior must hold one non-negative weight per model state")
         prior = prior / prior.sum()
+    if sparse:  # the pruning share (prune times the uniform share) below the expansion's
+        n_sup = int(np.count_nonzero(prior))
+        require(prune / max(n_sup, 1) < expand,
+                f"the sparse filter's pruning share (prune = {prune} times 1 / {n_sup}, the "
+                f"uniform share) must lie below expand = {expand}: lower prune or raise expand")
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
                           model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
                           gate=float(gate), sparse=bool(sparse), sp_prune=float(prune),
