@@ -41,7 +41,7 @@ figures = false
 @pytest.fixture(scope="session")
 def ray_cluster():
     """One local Ray instance for the session; its address, for drivers in subprocesses."""
-    from fconcepts.runner import start_ray
+    from fconcepts.backends import start_ray
 
     started = start_ray(None, 2)
     yield ray.get_runtime_context().gcs_address
@@ -66,7 +66,7 @@ def _cells(folder: Path) -> dict[str, int]:
 def test_the_local_instance_is_loopback_only(ray_cluster):
     assert ray_cluster.startswith("127.0.0.1:")
     assert all(n["NodeManagerAddress"] == "127.0.0.1" for n in ray.nodes())
-    code = ("import os; from fconcepts.runner import make_backend; make_backend('ray', 1); "
+    code = ("import os; from fconcepts.backends import make_backend; make_backend('ray', 1); "
             "import ray, ray._private.services as s; print(s.get_node_ip_address(), "
             "os.environ['RAY_USAGE_STATS_ENABLED'])")
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}

@@ -350,7 +350,7 @@ class ExperimentCommand:
         """The one loop: every configuration the flags name, then ``finish``."""
         jobs = check_jobs(args.jobs)
         cfgs = self.configs(args)
-        from fconcepts.runner import make_backend
+        from fconcepts.backends import make_backend
 
         make_backend(args.backend, jobs, args.address)  # a missing Ray: said before any work
         if args.dry_run:

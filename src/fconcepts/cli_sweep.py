@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fconcepts.backends import BACKENDS
 from fconcepts.cli_protocol import check_jobs, number_type
-from fconcepts.runner import BACKENDS
 
 
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,7 +27,7 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from fconcepts.runner import make_backend
+    from fconcepts.backends import make_backend
     from fconcepts.sweep import load_sweep, plan, run_sweep
 
     jobs = check_jobs(args.jobs)

@@ -16,7 +16,7 @@ protocol without its run count and condition list, input files by their contents
 condition, the runs, the code digest and the versions: :func:`cell_key`). Seeds are the
 protocol's (:mod:`fconcepts.seeding`), never the order of execution. A *source* is trained and
 clustered once per distinct source (:func:`source_key`) and shared by every cell that uses
-it. Both are tasks of :mod:`fconcepts.runner`'s backends; the driver writes each result
+it. Both are tasks on the backends of :mod:`fconcepts.backends`; the driver writes each result
 atomically (``cells/<key>.npz``, ``sources/<key>.pkl``) as it arrives, so a rerun computes only
 what is missing, whatever stopped the last one.
 """
@@ -44,6 +44,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from fconcepts import cases, provenance
+from fconcepts.backends import Task, make_backend
 from fconcepts.conditions import CONDITIONS, ConditionParams
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import (
@@ -58,7 +59,7 @@ from fconcepts.experiments import (
 )
 from fconcepts.io import atomic_savez, atomic_write, atomic_write_json, remove_stale_temporaries
 from fconcepts.learning import LearnerConfig
-from fconcepts.runner import Task, _on_sigterm, make_backend
+from fconcepts.runner import _on_sigterm
 
 log = logging.getLogger(__name__)
 

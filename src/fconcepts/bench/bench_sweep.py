@@ -50,7 +50,7 @@ def _timed(backend: str, text: str, folder: Path, jobs: int) -> tuple[float, int
 
 def run(quick: bool = False) -> list[dict]:
     """The records of ``fconcepts bench``."""
-    from fconcepts.runner import import_ray, start_ray
+    from fconcepts.backends import import_ray, start_ray
 
     sizes = QUICK if quick else FULL
     text = SWEEP.format(**sizes)
