@@ -124,6 +124,7 @@ def test_the_digest_covers_the_kernels_and_what_they_depend_on_not_the_cli():
                  "experiments.py", "clustering.py", "hierarchy.py", "functional.py",
                  "perception.py", "worlds/gridworld.py", "worlds/taxi.py", "cases.py",
                  "seeding.py", "runner.py", "backends.py", "reproduce.py",
+                 "sweep.py", "sweep_cells.py", "sweep_run.py",
                  "worlds/maps/default.txt"):
         assert name in files, name
     for name in ("cli.py", "cli_protocol.py", "cli_reproduce.py", "__main__.py", "plots.py",

@@ -17,6 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fconcepts import sweep as sw
+from fconcepts import sweep_cells as swc
+from fconcepts import sweep_run as swr
 from fconcepts.cli import main
 from fconcepts.errors import InputError
 
@@ -130,28 +132,28 @@ def test_the_number_of_settings_is_the_product_of_the_list_lengths(data):
 def test_a_cell_key_does_not_depend_on_the_order_of_the_keys(lines):
     s = sw.parse_sweep("case = 'taxi'\n" + "\n".join(lines))
     cfg = s.settings[0].config
-    assert sw.cell_key(cfg, "none", (0, 1)) == REFERENCE_KEY
-    assert sw.source_key(cfg) == REFERENCE_SOURCE
+    assert swc.cell_key(cfg, "none", (0, 1)) == REFERENCE_KEY
+    assert swc.source_key(cfg) == REFERENCE_SOURCE
 
 
 _REF = sw.parse_sweep("case = 'taxi'\nalpha = 0.2\nseed = 3\nruns = 5\nepisodes = 7\n"
                       "transfer_tau = 0.5\nnoise = 0.1\n").settings[0].config
-REFERENCE_KEY = sw.cell_key(_REF, "none", (0, 1))
-REFERENCE_SOURCE = sw.source_key(_REF)
+REFERENCE_KEY = swc.cell_key(_REF, "none", (0, 1))
+REFERENCE_SOURCE = swc.source_key(_REF)
 
 
 def test_keys_follow_the_content_not_the_run_count_nor_the_path_of_a_map(tmp_path):
     base = _REF
-    assert sw.cell_key(base.with_(runs=50), "none", (0, 1)) == REFERENCE_KEY
-    assert sw.cell_key(base.with_(conditions=("none",)), "none", (0, 1)) == REFERENCE_KEY
+    assert swc.cell_key(base.with_(runs=50), "none", (0, 1)) == REFERENCE_KEY
+    assert swc.cell_key(base.with_(conditions=("none",)), "none", (0, 1)) == REFERENCE_KEY
     for changed in (base.with_(episodes=8), base.with_(transfer_tau=0.4),
                     base.with_(seed=4)):
-        assert sw.cell_key(changed, "none", (0, 1)) != REFERENCE_KEY
-    assert sw.cell_key(base, "hierarchy", (0, 1)) != REFERENCE_KEY
-    assert sw.cell_key(base, "none", (1, 2)) != REFERENCE_KEY
+        assert swc.cell_key(changed, "none", (0, 1)) != REFERENCE_KEY
+    assert swc.cell_key(base, "hierarchy", (0, 1)) != REFERENCE_KEY
+    assert swc.cell_key(base, "none", (1, 2)) != REFERENCE_KEY
     # the source: not the target's parameters, but its own seed
-    assert sw.source_key(base.with_(transfer_tau=0.1, episodes=3)) == REFERENCE_SOURCE
-    assert sw.source_key(base.with_(source_seed=5)) != REFERENCE_SOURCE
+    assert swc.source_key(base.with_(transfer_tau=0.1, episodes=3)) == REFERENCE_SOURCE
+    assert swc.source_key(base.with_(source_seed=5)) != REFERENCE_SOURCE
     # a map by its contents: a copy elsewhere is the same map; an edited one another
     from fconcepts.worlds.gridmap import map_file
 
@@ -159,11 +161,11 @@ def test_keys_follow_the_content_not_the_run_count_nor_the_path_of_a_map(tmp_pat
     shutil.copy(map_file("scattered"), a)
     shutil.copy(map_file("scattered"), b)
     grid = sw.parse_sweep("case = 'gridworld'\nmap = 'scattered'\n").settings[0].config
-    keys = [sw.cell_key(grid.with_(options={**grid.options, "map": str(p)}), "none", (0,))
+    keys = [swc.cell_key(grid.with_(options={**grid.options, "map": str(p)}), "none", (0,))
             for p in ("scattered", a, b)]
     assert keys[0] == keys[1] == keys[2]
     b.write_text(b.read_text().replace("..#", ".#.", 1))
-    assert sw.cell_key(grid.with_(options={**grid.options, "map": str(b)}), "none", (0,)) \
+    assert swc.cell_key(grid.with_(options={**grid.options, "map": str(b)}), "none", (0,)) \
         != keys[0]
 
 
@@ -198,7 +200,7 @@ def test_the_figures_show_each_metric_against_the_swept_key(tmp_path):
     text = ("case = 'taxi'\nruns = 3\nepisodes = 15\nsource_episodes = 100\n"
             "greedy_episodes = 2\ntransfer_tau = [1.0, 0.1]\n"
             "[sweep]\nresamples = 20\n")
-    sw.run_sweep(sw.parse_sweep(text), tmp_path, jobs=1)
+    swr.run_sweep(sw.parse_sweep(text), tmp_path, jobs=1)
     figs = {p.name for p in (tmp_path / "figures").iterdir()}
     for metric in ("jumpstart", "total_reward_gain", "final_performance_diff"):
         assert {f"{metric}_vs_transfer_tau.png", f"{metric}_vs_transfer_tau.pdf"} <= figs
@@ -209,13 +211,13 @@ def test_any_number_of_workers_gives_the_same_bytes_and_a_rerun_computes_nothing
                                                                                  tmp_path):
     path, out = small
     serial = tmp_path / "serial"
-    res = sw.run_sweep(sw.load_sweep(path), serial, jobs=1)
+    res = swr.run_sweep(sw.load_sweep(path), serial, jobs=1)
     assert res.computed_cells == 24 and res.computed_sources == 4
     assert (serial / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
     for p in (out / "cells").glob("*.npz"):
         a, b = np.load(p), np.load(serial / "cells" / p.name)
         assert all(np.array_equal(a[k], b[k]) for k in a.files)
-    again = sw.run_sweep(sw.load_sweep(path), serial, jobs=2)
+    again = swr.run_sweep(sw.load_sweep(path), serial, jobs=2)
     assert again.computed_cells == 0 and again.computed_sources == 0
     assert (serial / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
 
@@ -230,18 +232,18 @@ def test_a_partial_sweep_resumes_and_overwrite_recomputes(small, tmp_path):
     cells[1].write_bytes(b"damaged")  # a damaged cell is recomputed, never trusted
     kept = {p.name: p.stat().st_mtime_ns for p in (part / "cells").glob("*.npz")
             if p != cells[1]}
-    res = sw.run_sweep(sw.load_sweep(path), part, jobs=2)
+    res = swr.run_sweep(sw.load_sweep(path), part, jobs=2)
     assert res.computed_cells == len(cells[::3]) + 1 and res.computed_sources == 0
     assert all((part / "cells" / n).stat().st_mtime_ns == t for n, t in kept.items())
     assert (part / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
-    res = sw.run_sweep(sw.load_sweep(path), part, jobs=2, overwrite=True)
+    res = swr.run_sweep(sw.load_sweep(path), part, jobs=2, overwrite=True)
     assert res.computed_cells == 24 and res.computed_sources == 4
 
 
 def test_settings_that_share_cells_compute_them_once(tmp_path):
     text = ("case = 'taxi'\nruns = [2, 4]\nepisodes = 10\nsource_episodes = 100\n"
             "greedy_episodes = 2\n[sweep]\nresamples = 20\nblock_runs = 2\nfigures = false\n")
-    res = sw.run_sweep(sw.parse_sweep(text), tmp_path, jobs=1)
+    res = swr.run_sweep(sw.parse_sweep(text), tmp_path, jobs=1)
     assert len(res.cells) == 1 * 2 + 2 * 2 and res.computed_cells == 4  # blocks x conditions
     rows = (tmp_path / "metrics.csv").read_text().splitlines()[1:]
     assert {r.split(",")[1] for r in rows} == {"2", "4"}
@@ -252,7 +254,7 @@ def test_more_runs_reuse_the_finished_blocks(small, tmp_path):
     more = tmp_path / "more"
     shutil.copytree(out, more)
     text = path.read_text().replace("runs = 4", "runs = 6")
-    res = sw.run_sweep(sw.parse_sweep(text), more, jobs=1, reduce=False)
+    res = swr.run_sweep(sw.parse_sweep(text), more, jobs=1, reduce=False)
     assert res.computed_cells == 6 * 2  # one more block of 2 runs per setting and condition
 
 
@@ -263,7 +265,7 @@ def test_a_setting_gives_the_numbers_of_reproduce(small, tmp_path):
     from fconcepts.reproduce import run_case
 
     res = run_case(setting.config, tmp_path, jobs=1, figures=False)
-    gathered = sw.gather(s, sw.Store(out), sw.plan(s)[0])[1][1]
+    gathered = swr.gather(s, swr.Store(out), swc.plan(s)[0])[1][1]
     for c in setting.config.conditions:
         for f, arr in res.data[c].items():
             np.testing.assert_array_equal(gathered[c][f], arr, err_msg=f"{c}/{f}")

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from fconcepts import sweep as sw
+from fconcepts import sweep_run as swr
 from fconcepts.cli import main
 
 os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
@@ -55,7 +56,7 @@ def reference(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sweep-ray")
     path = tmp / "sweep.toml"
     path.write_text(SWEEP)
-    sw.run_sweep(sw.load_sweep(path), tmp / "processes", jobs=2)
+    swr.run_sweep(sw.load_sweep(path), tmp / "processes", jobs=2)
     return path, tmp / "processes"
 
 
@@ -77,7 +78,7 @@ def test_the_local_instance_is_loopback_only(ray_cluster):
 
 def test_ray_gives_the_bytes_of_the_processes_backend(ray_cluster, reference, tmp_path):
     path, ref = reference
-    res = sw.run_sweep(sw.load_sweep(path), tmp_path / "ray", backend="ray")
+    res = swr.run_sweep(sw.load_sweep(path), tmp_path / "ray", backend="ray")
     assert res.computed_cells == len(res.cells) == 2 * 2 * 6 * 2
     assert res.computed_sources == 2  # once per distinct source, shared by both temperatures
     assert (tmp_path / "ray" / "metrics.csv").read_bytes() == (ref / "metrics.csv").read_bytes()
@@ -115,12 +116,12 @@ def test_a_worker_killed_mid_sweep_is_retried_and_nothing_finished_is_recomputed
 
     watcher = threading.Thread(target=kill_one)
     watcher.start()
-    res = sw.run_sweep(sw.load_sweep(path), out, backend="ray")
+    res = swr.run_sweep(sw.load_sweep(path), out, backend="ray")
     watcher.join()
     assert killed, "no worker was caught running a task"
     assert res.computed_cells == len(res.cells)
     assert (out / "metrics.csv").read_bytes() == (ref / "metrics.csv").read_bytes()
-    again = sw.run_sweep(sw.load_sweep(path), out, backend="ray", reduce=False)
+    again = swr.run_sweep(sw.load_sweep(path), out, backend="ray", reduce=False)
     assert again.computed_cells == 0 and again.computed_sources == 0
 
 

@@ -11,7 +11,7 @@ kill -9); :class:`RayBackend` on a local Ray instance bound to 127.0.0.1 or a cl
 ``--address`` (each shared value once into its object store; a task whose worker died is
 retried). The same tasks run on both, so the backend changes where a number is computed,
 never the number. The executor (:mod:`fconcepts.runner`) and the sweeps
-(:mod:`fconcepts.sweep`) run their cells on them; :func:`make_backend` builds one by name.
+(:mod:`fconcepts.sweep_run`) run their cells on them; :func:`make_backend` builds one by name.
 """
 
 from __future__ import annotations

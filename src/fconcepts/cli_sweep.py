@@ -28,7 +28,9 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from fconcepts.backends import make_backend
-    from fconcepts.sweep import load_sweep, plan, run_sweep
+    from fconcepts.sweep import load_sweep
+    from fconcepts.sweep_cells import plan
+    from fconcepts.sweep_run import run_sweep
 
     jobs = check_jobs(args.jobs)
     sweep = load_sweep(args.file)

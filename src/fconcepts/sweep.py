@@ -13,55 +13,39 @@ and any world option of the cases, is a key by its field's name. A list-valued p
 Each *setting* (one combination) is one protocol. Its work is cut into *cells*: one condition
 on a block of runs, each keyed by a digest of everything that determines its result (the
 protocol without its run count and condition list, input files by their contents, the
-condition, the runs, the code digest and the versions: :func:`cell_key`). Seeds are the
-protocol's (:mod:`fconcepts.seeding`), never the order of execution. A *source* is trained and
-clustered once per distinct source (:func:`source_key`) and shared by every cell that uses
-it. Both are tasks on the backends of :mod:`fconcepts.backends`; the driver writes each result
-atomically (``cells/<key>.npz``, ``sources/<key>.pkl``) as it arrives, so a rerun computes only
-what is missing, whatever stopped the last one.
+condition, the runs, the code digest and the versions:
+:func:`~fconcepts.sweep_cells.cell_key`). Seeds are the protocol's (:mod:`fconcepts.seeding`),
+never the order of execution. A *source* is trained and clustered once per distinct source
+(:func:`~fconcepts.sweep_cells.source_key`) and shared by every cell that uses it. Both are
+tasks on the backends of :mod:`fconcepts.backends`; the driver writes each result atomically
+(``cells/<key>.npz``, ``sources/<key>.pkl``) as it arrives, so a rerun computes only what is
+missing, whatever stopped the last one.
+
+This module reads the sweep file (:func:`load_sweep`, :func:`parse_sweep`: a :class:`Sweep`,
+its settings each a :class:`Setting`); :mod:`fconcepts.sweep_cells` keys its cells and
+sources and holds their tasks; :mod:`fconcepts.sweep_run` is the driver
+(:func:`~fconcepts.sweep_run.run_sweep`) and reads the stored cells back;
+:mod:`fconcepts.sweep_report` reduces them.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
-import json
-import logging
 import math
-import pickle
-import signal
-import sys
-import time
 import tomllib
 import types
 import typing
-from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
-
-import numpy as np
+from typing import Any
 
 from fconcepts import cases, provenance
-from fconcepts.backends import Task, make_backend
 from fconcepts.conditions import CONDITIONS, ConditionParams
 from fconcepts.errors import InputError, require
-from fconcepts.experiments import (
-    RUN_FIELDS,
-    ProtocolConfig,
-    Source,
-    case_context,
-    make_case,
-    optimal_actions,
-    run_one,
-    train_source,
-)
-from fconcepts.io import atomic_savez, atomic_write, atomic_write_json, remove_stale_temporaries
+from fconcepts.experiments import ProtocolConfig
 from fconcepts.learning import LearnerConfig
-from fconcepts.runner import _on_sigterm
-
-log = logging.getLogger(__name__)
+from fconcepts.sweep_cells import digest
 
 #: The sweep's own settings (table ``[sweep]``): name -> (type, default, help).
 SETTINGS: dict[str, tuple[type, Any, str]] = {
@@ -70,8 +54,6 @@ SETTINGS: dict[str, tuple[type, Any, str]] = {
                            "a task is well over 100 ms of work)"),
     "figures": (bool, True, "draw the figures of each metric against each swept parameter"),
 }
-#: Episodes a cell holds at least by default (``block_runs = 0``): about 0.2 s of work.
-BLOCK_EPISODES = 5000
 #: Keys that are not swept even when lists (one paired set of conditions per setting).
 FIXED_LISTS = ("conditions",)
 _CONFIG_CLASSES = (ProtocolConfig, LearnerConfig, ConditionParams)
@@ -334,307 +316,3 @@ def load_sweep(path: str | Path) -> Sweep:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"sweep file {p}: cannot be read ({exc})") from None
     return parse_sweep(text, f"sweep file {p}")
-
-
-# ---- keys -----------------------------------------------------------------------------------
-
-def digest(obj: Any) -> str:
-    """SHA-256 of the canonical JSON of ``obj`` (keys sorted: independent of dict order)."""
-    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _provenance(cfg: ProtocolConfig) -> dict[str, Any]:
-    """The protocol as a key: its parameters with every input file replaced by the digest of
-    its contents, and the code, versions and user case code that produce it."""
-    d = cfg.to_dict()
-    for name, sha in provenance.input_digests(cfg).items():
-        d[name] = {"sha256": sha}
-    return {"protocol": d, "code": provenance.code_digest(), "versions": provenance.versions(),
-            "case_code": provenance.case_code(cfg.spec)}
-
-
-#: The protocol's fields that the source's training and clustering read (train_source).
-SOURCE_FIELDS = ("case", "learner", "source_episodes", "thresholds", "algorithm", "order",
-                 "action_values", "concept_uncertainty", "concepts")
-
-
-def source_key(cfg: ProtocolConfig) -> str:
-    """The digest of everything that determines the source of ``cfg``: its world, learner,
-    training length, clustering, seeds (as resolved), code and versions."""
-    p = _provenance(cfg)
-    d = p.pop("protocol")
-    world = {k: d[k] for k in cfg.options}
-    seq = cfg.seeds.source()
-    return digest({"kind": "source", **p, **{k: d[k] for k in SOURCE_FIELDS}, "world": world,
-                   "source_seed": [seq.entropy, list(seq.spawn_key)],
-                   "order_seed": cfg.seeds.order()})
-
-
-def cell_key(cfg: ProtocolConfig, condition: str, runs: tuple[int, ...],
-             content: dict[str, Any] | None = None) -> str:
-    """The digest of everything that determines one cell's result: the protocol without its
-    run count and its list of conditions (run k depends on neither), its input files by
-    content, the condition, the runs, the code and the versions (``content``: that of
-    :func:`cell_content`, computed once per protocol)."""
-    content = cell_content(cfg) if content is None else content
-    return digest({"kind": "cell", **content, "condition": condition, "runs": list(runs)})
-
-
-def cell_content(cfg: ProtocolConfig) -> dict[str, Any]:
-    """What every cell key of ``cfg`` holds besides its condition and runs."""
-    p = _provenance(cfg)
-    for name in ("runs", "conditions"):
-        p["protocol"].pop(name)
-    return p
-
-
-def blocks(cfg: ProtocolConfig, block_runs: int = 0) -> list[tuple[int, ...]]:
-    """The runs ``0 .. runs - 1`` in blocks of ``block_runs`` (0: :data:`BLOCK_EPISODES`
-    episodes a block); from the content only, never from the number of workers."""
-    size = block_runs or max(1, math.ceil(BLOCK_EPISODES / cfg.episodes))
-    return [tuple(range(i, min(i + size, cfg.runs))) for i in range(0, cfg.runs, size)]
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One condition of one setting on a block of runs, and where its result goes."""
-
-    key: str
-    setting: int
-    condition: str
-    runs: tuple[int, ...]
-    source: str
-
-
-def plan(sweep: Sweep) -> tuple[list[Cell], dict[str, ProtocolConfig]]:
-    """Every cell of the sweep (setting by setting), and one protocol per distinct source."""
-    cells, sources = [], {}
-    block = sweep.options["block_runs"]
-    for i, s in enumerate(sweep.settings):
-        skey = source_key(s.config)
-        sources.setdefault(skey, s.config)
-        content = cell_content(s.config)
-        for runs in blocks(s.config, block):
-            for c in s.config.conditions:
-                cells.append(Cell(cell_key(s.config, c, runs, content), i, c, runs, skey))
-    return cells, sources
-
-
-# ---- the tasks (pure: content in, result out) -----------------------------------------------
-
-def source_task(cfg: ProtocolConfig) -> Source:
-    """Train and cluster the source of ``cfg`` (SPEC 7 step 1)."""
-    world, perceptions = make_case(cfg)
-    return train_source(cfg, world, perceptions)
-
-
-_CONTEXTS: OrderedDict[str, tuple] = OrderedDict()  # per worker process: the last few cases
-
-
-def _context(cfg: ProtocolConfig, skey: str, source: Source):
-    key = digest([skey, cfg.to_dict()])
-    if key not in _CONTEXTS:
-        world, perceptions = make_case(cfg)
-        optimal = optimal_actions(world, cfg.learner.gamma) if cfg.learner.gamma < 1 else None
-        _CONTEXTS[key] = (case_context(cfg, world, perceptions, source), optimal)
-        while len(_CONTEXTS) > 4:
-            _CONTEXTS.popitem(last=False)
-    _CONTEXTS.move_to_end(key)
-    return _CONTEXTS[key]
-
-
-def cell_task(cfg: ProtocolConfig, condition: str, runs: tuple[int, ...], skey: str,
-              source: Source) -> dict[str, np.ndarray]:
-    """Runs ``runs`` of ``condition`` (each from its own seed, :func:`run_one`): every field
-    of :data:`~fconcepts.experiments.RUN_FIELDS`, stacked over the runs."""
-    ctx, optimal = _context(cfg, skey, source)
-    out = [run_one(cfg, ctx, cfg.seeds.run(k), optimal, (condition,)) for k in runs]
-    return {f: np.stack([o[f"{condition}/{f}"] for o in out]) for f in RUN_FIELDS}
-
-
-# ---- the driver -----------------------------------------------------------------------------
-
-class Store:
-    """A sweep's output folder: ``cells/<key>.npz``, ``sources/<key>.pkl`` (and ``.json``,
-    what the reports read of a source), each written atomically."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder = Path(folder)
-        self.cells, self.sources = self.folder / "cells", self.folder / "sources"
-        for d in (self.cells, self.sources):
-            d.mkdir(parents=True, exist_ok=True)
-            remove_stale_temporaries(d)
-
-    def cell_path(self, key: str) -> Path:
-        return self.cells / f"{key}.npz"
-
-    def has_cell(self, key: str) -> bool:
-        """Whether the cell ``key`` is stored whole (a damaged file is recomputed)."""
-        if not self.cell_path(key).exists():
-            return False
-        try:
-            with np.load(self.cell_path(key)) as z:
-                return str(z["key"]) == key and set(RUN_FIELDS) <= set(z.files)
-        except Exception as exc:
-            log.warning("cell %s unreadable (%s); it will be recomputed", key, exc)
-            return False
-
-    def load_cell(self, key: str) -> dict[str, np.ndarray] | None:
-        """The cell's arrays; None when absent, damaged or holding another key."""
-        try:
-            with np.load(self.cell_path(key)) as z:
-                require(str(z["key"]) == key, "it holds another cell")
-                return {f: z[f] for f in RUN_FIELDS}
-        except Exception as exc:  # absent or damaged: recomputed, never trusted
-            if self.cell_path(key).exists():
-                log.warning("cell %s unreadable (%s); it will be recomputed", key, exc)
-            return None
-
-    def save_cell(self, cell: Cell, arrays: dict[str, np.ndarray]) -> None:
-        atomic_savez(self.cell_path(cell.key), {**arrays, "key": np.array(cell.key)})
-
-    def load_source(self, key: str) -> Source | None:
-        try:
-            with (self.sources / f"{key}.pkl").open("rb") as fh:
-                return pickle.load(fh)
-        except Exception:
-            return None
-
-    def source_summary(self, key: str) -> dict[str, Any] | None:
-        try:
-            return json.loads((self.sources / f"{key}.json").read_text())
-        except (OSError, ValueError):
-            return None
-
-    def save_source(self, key: str, source: Source) -> None:
-        atomic_write(self.sources / f"{key}.pkl", lambda fh: pickle.dump(source, fh), True)
-        atomic_write_json(self.sources / f"{key}.json", summary_of(source))
-
-    def clear(self) -> None:
-        for d in (self.cells, self.sources):
-            for p in d.iterdir():
-                if p.is_file():
-                    p.unlink()
-
-
-def summary_of(source: Source) -> dict[str, Any]:
-    """What the tables read of a source: its training steps, concepts per level, checks."""
-    return {"steps": int(source.steps), "n_points": int(source.n_points),
-            "concepts": [len(lv.concepts) for lv in source.hierarchy.levels],
-            "greedy_success": float(source.greedy.success_rate)}
-
-
-class SweepProgress:
-    """Cells and runs done and time left: a bar on a terminal, plain lines otherwise."""
-
-    def __init__(self, cells: int, runs: int, stream: TextIO | None = None,
-                 done_cells: int = 0, done_runs: int = 0) -> None:
-        self.cells, self.runs = cells, runs
-        self.done_cells, self.done_runs, self.start = done_cells, done_runs, done_runs
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0, self._last = time.monotonic(), -1.0
-
-    def update(self, runs: int) -> None:
-        self.done_cells += 1
-        self.done_runs += runs
-        now, finished = time.monotonic(), self.done_cells >= self.cells
-        if not finished and now - self._last < (0.2 if self.tty else 5.0):
-            return
-        self._last = now
-        rate = (self.done_runs - self.start) / max(now - self.t0, 1e-9)
-        left = (self.runs - self.done_runs) / rate if rate > 0 else float("nan")
-        fill = int(30 * self.done_cells / max(self.cells, 1))
-        text = (f"sweep [{'#' * fill}{'.' * (30 - fill)}] {self.done_cells}/{self.cells} cells, "
-                f"{self.done_runs}/{self.runs} runs, {left:.1f} s left")
-        self.stream.write(f"\r{text} " + ("\n" if finished else "") if self.tty else text + "\n")
-        self.stream.flush()
-
-
-@dataclass
-class SweepRun:
-    """What one invocation did: cells and sources computed now, and found on disk."""
-
-    cells: list[Cell]
-    computed_cells: int
-    computed_sources: int
-    seconds: float
-    folder: Path
-
-
-def run_sweep(sweep: Sweep, out: Path, backend: str = "processes", jobs: int = 1,
-              address: str | None = None, overwrite: bool = False,
-              stream: TextIO | None = None, reduce: bool = True) -> SweepRun:
-    """Run every cell of ``sweep`` not yet in ``out`` on ``backend``, then (``reduce``) write
-    ``metrics.csv``, ``summary.md`` and the figures."""
-    t0 = time.perf_counter()
-    out = Path(out)
-    cells, source_cfgs = plan(sweep)  # the keys read every input file: errors before work
-    executor = make_backend(backend, jobs, address)
-    store = Store(out)
-    if overwrite:
-        store.clear()
-    atomic_write_json(out / "sweep.json", {
-        "format": "fconcepts.sweep", "version": 1, "file": sweep.text,
-        "options": sweep.options, "swept": list(sweep.swept_keys),
-        "settings": [{"swept": s.swept, "protocol": s.config.to_dict()}
-                     for s in sweep.settings],
-        "provenance": {"code": provenance.code_digest(), "versions": provenance.versions()},
-        "command": " ".join(sys.argv)})
-    # a cell shared by two settings (they differ only in the run count, say) runs once
-    todo = list({c.key: c for c in cells if not store.has_cell(c.key)}.values())
-    need = {c.source for c in todo}
-    have = {k: s for k in need if (s := store.load_source(k)) is not None}
-    tasks = [Task(("source", k), source_task, (source_cfgs[k],)) for k in sorted(need - set(have))]
-    tasks += [Task(("cell", c.key), cell_task,
-                   (sweep.settings[c.setting].config, c.condition, c.runs, c.source),
-                   deps=(("source", c.source),)) for c in todo]
-    unique = {c.key: c for c in cells}.values()
-    total_runs, todo_runs = sum(len(c.runs) for c in unique), sum(len(c.runs) for c in todo)
-    progress = SweepProgress(len(unique), total_runs, stream, len(unique) - len(todo),
-                             total_runs - todo_runs)
-    by_key = {c.key: c for c in todo}
-    counts = {"cells": 0, "sources": 0}
-
-    def done(task: Task, result: Any) -> None:
-        kind, key = task.key
-        if kind == "source":
-            store.save_source(key, result)
-            counts["sources"] += 1
-        else:
-            store.save_cell(by_key[key], result)
-            counts["cells"] += 1
-            progress.update(len(by_key[key].runs))
-
-    if todo:
-        old = signal.signal(signal.SIGTERM, _on_sigterm)  # saved cells stay; exit 143
-        try:
-            executor.run(tasks, done, {("source", k): s for k, s in have.items()})
-        finally:
-            signal.signal(signal.SIGTERM, old)
-    result = SweepRun(cells, counts["cells"], counts["sources"], time.perf_counter() - t0, out)
-    if reduce:
-        from fconcepts.sweep_report import write_outputs
-
-        write_outputs(sweep, store, cells)
-    return result
-
-
-def gather(sweep: Sweep, store: Store, cells: list[Cell]
-           ) -> list[tuple[Setting, dict[str, dict[str, np.ndarray]], dict | None]]:
-    """Each setting's runs (condition -> field -> (runs, ...)) and its source's summary."""
-    out = []
-    for i, s in enumerate(sweep.settings):
-        mine = [c for c in cells if c.setting == i]
-        data: dict[str, dict[str, list]] = {c: {f: [] for f in RUN_FIELDS}
-                                            for c in s.config.conditions}
-        for c in sorted(mine, key=lambda c: c.runs[0]):
-            arrays = store.load_cell(c.key)
-            require(arrays is not None, f"cell {c.key} of setting {s.swept} is missing from "
-                                        f"{store.cells}; rerun the sweep to compute it")
-            for f in RUN_FIELDS:
-                data[c.condition][f].append(arrays[f])
-        stacked = {c: {f: np.concatenate(v) for f, v in d.items()} for c, d in data.items()}
-        out.append((s, stacked, store.source_summary(mine[0].source) if mine else None))
-    return out

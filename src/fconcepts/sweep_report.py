@@ -161,7 +161,7 @@ def write_figures(sweep, rows: list[tuple[dict, Any]], folder: Path) -> list[Pat
 
 def write_outputs(sweep, store, cells) -> None:
     """``metrics.csv``, ``summary.md`` and the figures of a finished sweep."""
-    from fconcepts.sweep import gather
+    from fconcepts.sweep_run import gather
 
     gathered = gather(sweep, store, cells)
     rows = metrics_rows(sweep, gathered)

@@ -38,7 +38,8 @@ RATIO_GOAL = 0.8
 
 
 def _timed(backend: str, text: str, folder: Path, jobs: int) -> tuple[float, int, int]:
-    from fconcepts.sweep import parse_sweep, run_sweep
+    from fconcepts.sweep import parse_sweep
+    from fconcepts.sweep_run import run_sweep
 
     shutil.rmtree(folder, ignore_errors=True)
     sweep = parse_sweep(text)
