@@ -23,7 +23,8 @@ from hypothesis import strategies as st
 
 from fconcepts.cli import build_parser, main
 from fconcepts.cli_protocol import INT64_MAX, JOBS_PER_CORE, memory_needed, physical_memory
-from fconcepts.conditions import CONDITIONS, ConditionParams
+from fconcepts.conditions import CONDITIONS
+from fconcepts.conditions_base import ConditionParams
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.learning import LearnerConfig
 

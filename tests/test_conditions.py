@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from fconcepts.cli import main
-from fconcepts.conditions import CONDITIONS, IDENTIFICATION, shuffled_arrays
+from fconcepts.conditions import CONDITIONS, shuffled_arrays
+from fconcepts.conditions_identification import IDENTIFICATION
 from fconcepts.experiments import (
     ProtocolConfig,
     case_context,
@@ -185,7 +186,7 @@ def test_condition_parameters_reach_their_conditions(grid, tmp_path):
     condition (and only where it should), and its flag reaches config.json."""
     from dataclasses import replace
 
-    from fconcepts.conditions import ConditionParams
+    from fconcepts.conditions_base import ConditionParams
     from fconcepts.experiments import run_one
 
     cfg, ctx, run_seeds = grid

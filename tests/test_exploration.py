@@ -16,13 +16,12 @@ from fconcepts.cli import main
 from fconcepts.conditions import (
     CONDITIONS,
     CONTROLS,
-    CaseContext,
-    ConditionParams,
     count_bonus_beta,
     group,
     reward_magnitude,
     value_bound,
 )
+from fconcepts.conditions_base import CaseContext, ConditionParams
 from fconcepts.errors import InputError
 from fconcepts.experiments import ProtocolConfig, make_case, run_one, seeds
 from fconcepts.learning import LearnerConfig, QLearner, rng_state

@@ -13,7 +13,8 @@ from fconcepts._kernels.identification import (
     filter_step,
     signature_concept,
 )
-from fconcepts.conditions import CONDITIONS, CaseContext
+from fconcepts.conditions import CONDITIONS
+from fconcepts.conditions_base import CaseContext
 from fconcepts.experiments import ProtocolConfig, case_context, make_case, seeds, train_source
 from fconcepts.identification import (
     SourceModel,

@@ -44,8 +44,8 @@ def test_the_learner_imports_nothing_of_transfer():
     tree = ast.parse((SRC / "learning.py").read_text())
     names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
-    assert not {"fconcepts.transfer", "fconcepts.identification", "fconcepts.conditions"} \
-        & names, names
+    assert not {"fconcepts.transfer", "fconcepts.identification", "fconcepts.conditions",
+                "fconcepts.conditions_base", "fconcepts.conditions_identification"} & names, names
 
 
 def test_borrowed_bundles_leak_nothing():

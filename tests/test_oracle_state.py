@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from fconcepts.conditions import CONDITIONS, ConditionParams
+from fconcepts.conditions import CONDITIONS
+from fconcepts.conditions_base import ConditionParams
 from fconcepts.experiments import ProtocolConfig, case_context, make_case, run_one, train_source
 
 

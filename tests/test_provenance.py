@@ -121,6 +121,7 @@ def test_the_digest_covers_the_kernels_and_what_they_depend_on_not_the_cli():
     files = _relative(provenance.code_files(), PACKAGE)
     for name in ("_kernels/learning.py", "_kernels/advice.py", "_kernels/clustering.py",
                  "learning.py", "transfer.py", "identification.py", "conditions.py",
+                 "conditions_base.py", "conditions_identification.py",
                  "experiments.py", "clustering.py", "hierarchy.py", "functional.py",
                  "perception.py", "worlds/gridworld.py", "worlds/taxi.py", "cases.py",
                  "seeding.py", "runner.py", "backends.py", "reproduce.py",

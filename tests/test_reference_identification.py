@@ -23,7 +23,8 @@ import pytest
 
 from fconcepts import identification as ident
 from fconcepts import reference_identification as ri
-from fconcepts.conditions import CONDITIONS, CaseContext, ConditionParams, RunSetup
+from fconcepts.conditions import CONDITIONS
+from fconcepts.conditions_base import CaseContext, ConditionParams, RunSetup
 from fconcepts.experiments import (
     ProtocolConfig,
     case_context,

@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from fconcepts.conditions import CONDITIONS, CaseContext, Condition, RunSetup
+from fconcepts.conditions import CONDITIONS
+from fconcepts.conditions_base import CaseContext, Condition, RunSetup
 from fconcepts.experiments import (
     ProtocolConfig,
     case_context,

@@ -2,7 +2,7 @@
 
 Their flags are generated from the configuration dataclasses (:class:`ProtocolConfig`, its
 nested :class:`~fconcepts.learning.LearnerConfig` and
-:class:`~fconcepts.conditions.ConditionParams`): a field becomes ``--kebab-case``, its type
+:class:`~fconcepts.conditions_base.ConditionParams`): a field becomes ``--kebab-case``, its type
 the flag's parser (its metadata's ``choices``, the flag's choices), and its entry in the class's
 numpydoc ``Parameters`` section the help text. A new parameter is one field. The case's world
 options become flags too (``--noise``, ``--map``, ... from the built-in cases' records, and
@@ -31,7 +31,7 @@ import numpy as np
 
 from fconcepts import cases
 from fconcepts.cli import parse_assignments, parse_list, unknown_case
-from fconcepts.conditions import ConditionParams
+from fconcepts.conditions_base import ConditionParams
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import ProtocolConfig, make_case
 from fconcepts.learning import LearnerConfig

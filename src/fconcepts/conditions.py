@@ -2,10 +2,14 @@
 known-mapping references (baselines issue).
 
 Every condition turns the case's shared context (the source, its hierarchy, the world) and run
-k's seed into a :class:`RunSetup`: the target's initial Q, an optional transfer policy and an
-optional policy reuse. Run k of every condition draws from the same seed, so conditions are
-compared run by run. Conditions marked ``uses_mapping`` need the true world-state mapping that
-the paper's method does without; they are references, never the method.
+k's seed into a :class:`~fconcepts.conditions_base.RunSetup`: the target's initial Q, an
+optional transfer policy and an optional policy reuse (what a condition is made of:
+:mod:`fconcepts.conditions_base`). Run k of every condition draws from the same seed, so
+conditions are compared run by run. Conditions marked ``uses_mapping`` need the true
+world-state mapping that the paper's method does without; they are references, never the
+method. The mapping-free identification conditions are in
+:mod:`fconcepts.conditions_identification`; this module registers every condition
+(:data:`CONDITIONS`) and groups them (:func:`group`).
 
 The exploration-only controls (issue 13: ``optimistic``, ``count-bonus``) carry nothing of the
 source: they read the world's rewards (:func:`value_bound`, :func:`reward_magnitude`) and the
@@ -15,172 +19,14 @@ change of exploration gives.
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from fconcepts import identification as ident
 from fconcepts import seeding
+from fconcepts.conditions_base import Condition, ConditionParams, RunSetup
+from fconcepts.conditions_identification import IDENTIFICATION, _localisation
 from fconcepts.errors import require
-from fconcepts.hierarchy import Hierarchy
-from fconcepts.identification import SourceModel
 from fconcepts.transfer import PolicyReuse, TransferPolicy
 from fconcepts.worlds.base import FiniteWorld
-
-
-def _default(fn, name: str):
-    """The default of ``fn``'s keyword ``name``."""
-    return inspect.signature(fn).parameters[name].default
-
-
-@dataclass(frozen=True)
-class ConditionParams:
-    """The parameters of the conditions (:mod:`fconcepts.conditions`): every one a field.
-
-    Parameters
-    ----------
-    localisation_eps : float
-        localisation: share of the prior mixed into every prediction of the filter.
-    localisation_c0 : float
-        localisation: pseudo-count of the emission estimate (chosen on development root
-        seed 0 among 1, 30, 300, 1000, 3000 and 1e6; docs/identification.md).
-    localisation_kappa : float
-        localisation: tempering exponent of the emission.
-    localisation_prune : float
-        localisation-sparse: a tracked source state whose mass falls below this times the
-        uniform share (1 / the number of source states the prior covers) moves to the floor.
-    localisation_expand : float
-        localisation-sparse: a floor holding more than this share is spread back onto the
-        prior's support as tracked mass.
-    commit_c0 : float
-        localisation-commit: the emission's pseudo-count (chosen on development root seed 0
-        among 300, 1000, 3000, 1e4, 1e5 and 1e6; docs/identification.md, round 3).
-    short_advice : int
-        localisation-short: advise while a state's most-tried action has fewer visits than
-        this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
-    signature_level : int
-        reward-signature: the level whose concepts are matched.
-    signature_noise : float
-        reward-signature: observation noise variance added to a concept's spread.
-    model_level : int
-        model-matching: the level whose concepts make the abstract model.
-    reuse_psi : float
-        pi-reuse: probability of following the past policy at an episode's start.
-    reuse_upsilon : float
-        pi-reuse: decay of that probability per step.
-    count_bonus_beta : float or None
-        count-bonus: beta of the bonus beta / sqrt(C + 1) added to Q in action selection
-        (None: the rule, the world's largest |reward|; see count_bonus_beta()).
-    """
-
-    # the defaults are those of the functions the conditions call (their one home)
-    localisation_eps: float = _default(ident.localisation, "eps")
-    localisation_c0: float = _default(ident.localisation, "c0")
-    localisation_kappa: float = _default(ident.localisation, "kappa")
-    localisation_prune: float = _default(ident.localisation, "prune")
-    commit_c0: float = 1e4
-    localisation_expand: float = _default(ident.localisation, "expand")
-    short_advice: int = 5
-    signature_level: int = _default(ident.signature_identification, "level")
-    signature_noise: float = _default(ident.signature_identification, "noise_var")
-    model_level: int = _default(ident.model_matching, "level")
-    reuse_psi: float = _default(PolicyReuse, "psi")
-    reuse_upsilon: float = _default(PolicyReuse, "upsilon")
-    count_bonus_beta: float | None = None
-
-    def __post_init__(self) -> None:
-        require(0.0 < self.localisation_eps < 1.0,
-                f"localisation_eps must lie in (0, 1), got {self.localisation_eps}")
-        require(self.localisation_c0 > 0.0 and self.localisation_kappa > 0.0
-                and self.commit_c0 > 0.0,
-                "localisation_c0, commit_c0 and localisation_kappa must be > 0")
-        for name in ("short_advice", "signature_level", "model_level"):
-            v = getattr(self, name)
-            require(isinstance(v, int | np.integer) and v >= 1,
-                    f"{name} must be an integer >= 1, got {v!r}")
-        require(self.signature_noise > 0.0, "signature_noise must be > 0")
-        require(0.0 <= self.reuse_psi <= 1.0 and 0.0 <= self.reuse_upsilon <= 1.0,
-                "reuse_psi and reuse_upsilon must lie in [0, 1]")
-        beta = self.count_bonus_beta
-        require(beta is None or (isinstance(beta, int | float | np.integer | np.floating)
-                                 and not isinstance(beta, bool) and np.isfinite(beta)
-                                 and beta >= 0.0),
-                "count_bonus_beta must be a finite number >= 0 (or None: the world's largest "
-                f"|reward|), got {beta!r}")
-
-
-@dataclass(frozen=True)
-class CaseContext:
-    """What every run of a case shares, computed once before the runs.
-
-    ``source_percept`` and ``target_percept`` map world states to each agent's ids; only the
-    known-mapping conditions and the measurements read the world state.
-    """
-
-    world: FiniteWorld
-    hierarchy: Hierarchy
-    source_Q: np.ndarray
-    source_U: np.ndarray
-    source_percept: np.ndarray
-    target_percept: np.ndarray
-    transfer_tau: float | None = None
-    source_model: SourceModel | None = None  # the source's own empirical model (issue 7)
-    params: ConditionParams = field(default_factory=ConditionParams)
-    gamma: float | None = None  # the target learner's discount (optimistic's value bound)
-
-    @property
-    def n_target_ids(self) -> int:
-        return int(self.target_percept.max()) + 1
-
-    def policy(self, **kw) -> TransferPolicy:
-        return TransferPolicy(self.hierarchy, tau=self.transfer_tau, **kw)
-
-    def oracle_q(self) -> np.ndarray:
-        """The source's Q carried to the target's ids through the true mapping (mean over the
-        world states that share a target id)."""
-        m = self.world.n_actions
-        q_world = self.source_Q[self.source_percept]
-        out = np.zeros((self.n_target_ids, m))
-        np.add.at(out, self.target_percept, q_world)
-        counts = np.bincount(self.target_percept, minlength=self.n_target_ids)
-        return out / np.maximum(counts, 1)[:, None]
-
-    def source_greedy(self) -> np.ndarray:
-        """The source's greedy action in every world state (ties: lowest action)."""
-        return self.source_Q[self.source_percept].argmax(axis=1).astype(np.int64)
-
-    def source_points(self) -> tuple[np.ndarray, np.ndarray]:
-        """The source's functional point (q, u) of every world state (eq. 6); states with
-        L = 0 get q = 0, u = 0."""
-        Q = self.source_Q[self.source_percept]
-        U = self.source_U[self.source_percept]
-        L = np.linalg.norm(Q, axis=1, keepdims=True)
-        safe = np.where(L > 0, L, 1.0)
-        return np.where(L > 0, Q / safe, 0.0), np.where(L > 0, U / safe, 0.0)
-
-
-@dataclass(frozen=True)
-class RunSetup:
-    """How one target run starts and acts: its initial Q, a transfer policy, a policy reuse,
-    and the beta of a visit-count exploration bonus (``QLearner.learn(count_bonus=...)``; 0:
-    none)."""
-
-    q_init: np.ndarray | None = None
-    transfer: TransferPolicy | None = None
-    reuse: PolicyReuse | None = None
-    count_bonus: float = 0.0
-
-
-@dataclass(frozen=True)
-class Condition:
-    """A named condition: its description and how it sets up a run."""
-
-    name: str
-    description: str
-    uses_mapping: bool
-    setup: Callable[[CaseContext, np.random.SeedSequence], RunSetup]
 
 
 def _paper(ctx, seed):
@@ -311,126 +157,6 @@ def _pi_reuse(ctx, seed):
 def _oracle_query(ctx, seed):
     p = ctx.policy(query_points=ctx.source_points())
     return RunSetup(p.initial_q(), p)
-
-
-# -- mapping-free identification (issue 7; docs/identification.md). These read only the
-# source's concepts, its Q and its own empirical model, never the world state or a mapping.
-
-def _cached(ctx: CaseContext, key: str, make):
-    """A per-case value computed once (the context is shared by all runs of a case). Never a
-    run's state: each run's identification state is made by ``TransferPolicy.start_run``."""
-    cache = ctx.__dict__.setdefault("_ident_cache", {})
-    if key not in cache:
-        cache[key] = make()
-    return cache[key]
-
-
-def _model(ctx: CaseContext) -> SourceModel:
-    require(ctx.source_model is not None,
-            "this condition needs the source's empirical model (CaseContext.source_model)")
-    return ctx.source_model
-
-
-def _scaled(ctx: CaseContext):
-    return _cached(ctx, "scaled", lambda: ident.scaled_arrays(
-        ctx.hierarchy.to_arrays(), ident.concept_norms(ctx.hierarchy, ctx.source_Q)))
-
-
-def _unit_top(ctx: CaseContext) -> np.ndarray:
-    return np.array(ctx.hierarchy.top_concept().action_values, dtype=np.float64)
-
-
-def _scaled_advice(ctx, seed, handover="off"):
-    p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, handover=handover)
-    return RunSetup(_unit_top(ctx), p)
-
-
-def _reward_signature(ctx, seed, handover="off"):
-    sig = _cached(ctx, "signature", lambda: ident.signature_identification(
-        ctx.hierarchy, _model(ctx), level=ctx.params.signature_level,
-        noise_var=ctx.params.signature_noise))
-    p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, identification=sig,
-                       handover=handover)
-    return RunSetup(_unit_top(ctx), p)
-
-
-def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
-                  gate=0.0, true_state=False, sparse=False, commit=False):
-    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}"
-    pr = ctx.params
-
-    def make():
-        loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
-                                 c0=pr.commit_c0 if commit else pr.localisation_c0,
-                                 kappa=pr.localisation_kappa,
-                                 sample=sample, gate=gate, sparse=sparse,
-                                 prune=pr.localisation_prune, expand=pr.localisation_expand,
-                                 commit=commit)
-        # oracle-state: the same advice with the true source state (known mapping)
-        return ident.oracle_state(loc, ctx.source_percept) if true_state else loc
-
-    loc = _cached(ctx, key, make)
-    p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
-                       handover=handover, advise_visits=advise_visits, fade=fade)
-    return RunSetup(_unit_top(ctx), p)
-
-
-def _model_matching(ctx, seed):
-    pr = ctx.params
-    mm = _cached(ctx, "model-matching", lambda: ident.model_matching(
-        ctx.hierarchy, _model(ctx), ctx.source_Q, level=pr.model_level,
-        eps=pr.localisation_eps, c0=pr.localisation_c0, kappa=pr.localisation_kappa))
-    return RunSetup(_unit_top(ctx), TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau,
-                                                   identification=mm))
-
-
-IDENTIFICATION = (
-    Condition("scaled-advice", "the paper's lookup, advising with action_values in the "
-              "source's units (times the mean L of the states a concept covers)", False,
-              _scaled_advice),
-    Condition("reward-signature", "level-1 concept whose reward signature (the source's mean "
-              "reward per action) best explains the target's rewards in the state; the "
-              "paper's lookup before any try; scaled advice", False, _reward_signature),
-    Condition("localisation", "a belief per target state over the source's own states, "
-              "filtered with the source's empirical model; advice = posterior mean of the "
-              "source's Q", False, _localisation),
-    Condition("localisation-handover", "localisation, and Q(s) seeded with the posterior mean "
-              "of the source's Q when the advice of s ends", False,
-              lambda ctx, seed: _localisation(ctx, seed, handover="seed")),
-    Condition("localisation-explore", "localisation, and the actions of s never tried raised "
-              "to its best tried value when the advice of s ends (the target explores them)",
-              False, lambda ctx, seed: _localisation(ctx, seed, handover="explore")),
-    Condition("localisation-short", "localisation advising only the first `short_advice` "
-              "(default 5) visits of a state (M < short_advice instead of M < H), so that the "
-              "target's own exploration starts sooner", False,
-              lambda ctx, seed: _localisation(ctx, seed,
-                                              advise_visits=ctx.params.short_advice)),
-    Condition("posterior-sampling", "localisation, advising with the source values of one "
-              "source state drawn from the posterior at each advised step (Thompson sampling)",
-              False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
-    Condition("localisation-sparse", "localisation with the sparse filter: the posterior kept "
-              "on its support (a state below a tenth of the uniform share pruned), the prior "
-              "floor in closed form (another filter: docs/identification.md, round 3)", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True)),
-    Condition("localisation-commit", "localisation-sparse advising with a committed "
-              "hypothesis: one source state drawn from the posterior, carried through the "
-              "source's model, drawn again once the filter rules it out (c0 = commit_c0)",
-              False, lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True)),
-    Condition("localisation-commit-short", "localisation-commit advising only the first "
-              "`short_advice` (default 5) visits of a state", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              advise_visits=ctx.params.short_advice)),
-    Condition("localisation-commit-explore", "localisation-commit, and the actions of s never "
-              "tried raised to its best tried value when the advice of s ends", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              handover="explore")),
-    Condition("model-matching", "localisation's filter over the abstract model of the "
-              "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
-              "states; advice = the believed concepts' mean source Q", False, _model_matching),
-    Condition("scaled-handover", "scaled-advice, and Q(s) seeded with the advised values "
-              "when the advice of s ends", False,
-              lambda ctx, seed: _scaled_advice(ctx, seed, handover="seed")),
-)
 
 
 CONDITIONS: dict[str, Condition] = {c.name: c for c in (

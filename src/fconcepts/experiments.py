@@ -18,7 +18,8 @@ import numpy as np
 from fconcepts import cases, seeding
 from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
-from fconcepts.conditions import CHOSEN, CONDITIONS, MAPPING_FREE, CaseContext, ConditionParams
+from fconcepts.conditions import CHOSEN, CONDITIONS, MAPPING_FREE
+from fconcepts.conditions_base import CaseContext, ConditionParams
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds

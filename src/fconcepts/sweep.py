@@ -6,7 +6,7 @@ combination). Top-level keys apply to every case (``case`` lists the cases, ``co
 the one paired set of conditions every setting runs); a table named after a case holds that
 case's own keys; the table ``[sweep]`` holds the sweep's own settings (:data:`SETTINGS`). Any
 field of :class:`~fconcepts.experiments.ProtocolConfig`,
-:class:`~fconcepts.learning.LearnerConfig` or :class:`~fconcepts.conditions.ConditionParams`,
+:class:`~fconcepts.learning.LearnerConfig` or :class:`~fconcepts.conditions_base.ConditionParams`,
 and any world option of the cases, is a key by its field's name. A list-valued parameter
 (``thresholds``) is fixed as a list and swept as a list of lists. ``docs/sweeps.md`` says more.
 
@@ -41,7 +41,8 @@ from pathlib import Path
 from typing import Any
 
 from fconcepts import cases, provenance
-from fconcepts.conditions import CONDITIONS, ConditionParams
+from fconcepts.conditions import CONDITIONS
+from fconcepts.conditions_base import ConditionParams
 from fconcepts.errors import InputError, require
 from fconcepts.experiments import ProtocolConfig
 from fconcepts.learning import LearnerConfig

@@ -1,0 +1,142 @@
+"""The mapping-free identification conditions (issue 7; ``docs/identification.md``): the
+target advised with the source's knowledge through an identification of its states that reads
+only the source's concepts, its Q and its own empirical model, never the world state or a
+mapping.
+
+:data:`IDENTIFICATION` lists them (scaled advice, reward signatures, localisation and its
+variants, posterior sampling, the sparse filter and its committed hypothesis, model matching);
+:data:`fconcepts.conditions.CONDITIONS` registers them after the known-mapping references,
+whose ``oracle-state`` conditions run :func:`_localisation`'s advice with the true source
+state. What a case's runs share (a filter's inputs, scaled arrays) is computed once per case
+(:func:`_cached`); each run's identification state is made by
+:meth:`fconcepts.transfer.TransferPolicy.start_run`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fconcepts import identification as ident
+from fconcepts.conditions_base import CaseContext, Condition, RunSetup
+from fconcepts.errors import require
+from fconcepts.identification import SourceModel
+from fconcepts.transfer import TransferPolicy
+
+# -- mapping-free identification (issue 7; docs/identification.md). These read only the
+# source's concepts, its Q and its own empirical model, never the world state or a mapping.
+
+def _cached(ctx: CaseContext, key: str, make):
+    """A per-case value computed once (the context is shared by all runs of a case). Never a
+    run's state: each run's identification state is made by ``TransferPolicy.start_run``."""
+    cache = ctx.__dict__.setdefault("_ident_cache", {})
+    if key not in cache:
+        cache[key] = make()
+    return cache[key]
+
+
+def _model(ctx: CaseContext) -> SourceModel:
+    require(ctx.source_model is not None,
+            "this condition needs the source's empirical model (CaseContext.source_model)")
+    return ctx.source_model
+
+
+def _scaled(ctx: CaseContext):
+    return _cached(ctx, "scaled", lambda: ident.scaled_arrays(
+        ctx.hierarchy.to_arrays(), ident.concept_norms(ctx.hierarchy, ctx.source_Q)))
+
+
+def _unit_top(ctx: CaseContext) -> np.ndarray:
+    return np.array(ctx.hierarchy.top_concept().action_values, dtype=np.float64)
+
+
+def _scaled_advice(ctx, seed, handover="off"):
+    p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, handover=handover)
+    return RunSetup(_unit_top(ctx), p)
+
+
+def _reward_signature(ctx, seed, handover="off"):
+    sig = _cached(ctx, "signature", lambda: ident.signature_identification(
+        ctx.hierarchy, _model(ctx), level=ctx.params.signature_level,
+        noise_var=ctx.params.signature_noise))
+    p = TransferPolicy(_scaled(ctx), tau=ctx.transfer_tau, identification=sig,
+                       handover=handover)
+    return RunSetup(_unit_top(ctx), p)
+
+
+def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
+                  gate=0.0, true_state=False, sparse=False, commit=False):
+    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}"
+    pr = ctx.params
+
+    def make():
+        loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
+                                 c0=pr.commit_c0 if commit else pr.localisation_c0,
+                                 kappa=pr.localisation_kappa,
+                                 sample=sample, gate=gate, sparse=sparse,
+                                 prune=pr.localisation_prune, expand=pr.localisation_expand,
+                                 commit=commit)
+        # oracle-state: the same advice with the true source state (known mapping)
+        return ident.oracle_state(loc, ctx.source_percept) if true_state else loc
+
+    loc = _cached(ctx, key, make)
+    p = TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau, identification=loc,
+                       handover=handover, advise_visits=advise_visits, fade=fade)
+    return RunSetup(_unit_top(ctx), p)
+
+
+def _model_matching(ctx, seed):
+    pr = ctx.params
+    mm = _cached(ctx, "model-matching", lambda: ident.model_matching(
+        ctx.hierarchy, _model(ctx), ctx.source_Q, level=pr.model_level,
+        eps=pr.localisation_eps, c0=pr.localisation_c0, kappa=pr.localisation_kappa))
+    return RunSetup(_unit_top(ctx), TransferPolicy(ctx.hierarchy, tau=ctx.transfer_tau,
+                                                   identification=mm))
+
+
+IDENTIFICATION = (
+    Condition("scaled-advice", "the paper's lookup, advising with action_values in the "
+              "source's units (times the mean L of the states a concept covers)", False,
+              _scaled_advice),
+    Condition("reward-signature", "level-1 concept whose reward signature (the source's mean "
+              "reward per action) best explains the target's rewards in the state; the "
+              "paper's lookup before any try; scaled advice", False, _reward_signature),
+    Condition("localisation", "a belief per target state over the source's own states, "
+              "filtered with the source's empirical model; advice = posterior mean of the "
+              "source's Q", False, _localisation),
+    Condition("localisation-handover", "localisation, and Q(s) seeded with the posterior mean "
+              "of the source's Q when the advice of s ends", False,
+              lambda ctx, seed: _localisation(ctx, seed, handover="seed")),
+    Condition("localisation-explore", "localisation, and the actions of s never tried raised "
+              "to its best tried value when the advice of s ends (the target explores them)",
+              False, lambda ctx, seed: _localisation(ctx, seed, handover="explore")),
+    Condition("localisation-short", "localisation advising only the first `short_advice` "
+              "(default 5) visits of a state (M < short_advice instead of M < H), so that the "
+              "target's own exploration starts sooner", False,
+              lambda ctx, seed: _localisation(ctx, seed,
+                                              advise_visits=ctx.params.short_advice)),
+    Condition("posterior-sampling", "localisation, advising with the source values of one "
+              "source state drawn from the posterior at each advised step (Thompson sampling)",
+              False, lambda ctx, seed: _localisation(ctx, seed, sample=True)),
+    Condition("localisation-sparse", "localisation with the sparse filter: the posterior kept "
+              "on its support (a state below a tenth of the uniform share pruned), the prior "
+              "floor in closed form (another filter: docs/identification.md, round 3)", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True)),
+    Condition("localisation-commit", "localisation-sparse advising with a committed "
+              "hypothesis: one source state drawn from the posterior, carried through the "
+              "source's model, drawn again once the filter rules it out (c0 = commit_c0)",
+              False, lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True)),
+    Condition("localisation-commit-short", "localisation-commit advising only the first "
+              "`short_advice` (default 5) visits of a state", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              advise_visits=ctx.params.short_advice)),
+    Condition("localisation-commit-explore", "localisation-commit, and the actions of s never "
+              "tried raised to its best tried value when the advice of s ends", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              handover="explore")),
+    Condition("model-matching", "localisation's filter over the abstract model of the "
+              "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
+              "states; advice = the believed concepts' mean source Q", False, _model_matching),
+    Condition("scaled-handover", "scaled-advice, and Q(s) seeded with the advised values "
+              "when the advice of s ends", False,
+              lambda ctx, seed: _scaled_advice(ctx, seed, handover="seed")),
+)
