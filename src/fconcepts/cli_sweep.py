@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fconcepts.backends import BACKENDS
 from fconcepts.cli_protocol import check_jobs, number_type
-from fconcepts.runner import BACKENDS
 
 
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,8 +27,10 @@ def add_backend_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from fconcepts.runner import make_backend
-    from fconcepts.sweep import load_sweep, plan, run_sweep
+    from fconcepts.backends import make_backend
+    from fconcepts.sweep import load_sweep
+    from fconcepts.sweep_cells import plan
+    from fconcepts.sweep_run import run_sweep
 
     jobs = check_jobs(args.jobs)
     sweep = load_sweep(args.file)
