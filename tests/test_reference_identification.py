@@ -88,7 +88,7 @@ def small(name: str) -> SimpleNamespace:
     cfg = LearnerConfig(max_steps=40)
     src = learn(world, 30, config=cfg, seed=k, record_outcomes=True)
     model = ident.SourceModel.from_outcome_counts(world, np.arange(world.n_states),
-                                                  src.outcome_counts)
+                                                  src.outcome_counts, starts=src.start_counts)
     hierarchy = Hierarchy.build(points_from_qtable(src.Q, src.U, src.C), (0.05, 0.3, 2.0))
     target = rng.permutation(world.n_states)
     if k == 1:
@@ -195,6 +195,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "count-bonus": {"bonus"}, "localisation-sparse": {"expanded"},
     "localisation-commit": {"committed", "redrawn"},
     "localisation-commit-explore": {"committed", "handover"},
+    "localisation-commit-start": {"committed", "start-prior"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

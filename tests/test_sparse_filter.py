@@ -350,3 +350,69 @@ def test_bad_options_are_refused():
     many = _model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])
     with pytest.raises(InputError, match="distinct rewards"):
         ident.localisation(many, np.zeros((1, 1)), sparse=True)
+
+
+def test_the_start_state_prior_by_hand():
+    """Three states, the source's episodes started 3 times in state 2 and once in state 0
+    (never in 1): start prior (0.25, 0, 0.75). With eps 0.1 an episode's belief starts with
+    0.9 of it tracked, state 0 then 2 (0.225, 0.675), and eps = 0.1 in the floor; the first id
+    has no counts, so the emission changes nothing and nothing is pruned (share 0.1 / 3)."""
+    model = ident.SourceModel.from_log(np.array([0, 1, 2]), np.zeros(3, int), np.array([1, 2, 0]),
+                                       -np.ones(3), np.ones(3), 3, 1)
+    model = ident.SourceModel(*[getattr(model, f) for f in ("n_states", "n_actions", "off", "p",
+                                                            "next", "r", "visits")],
+                              starts=np.array([1.0, 0.0, 3.0]))
+    loc = ident.localisation(model, np.array([[1.0], [2.0], [4.0]]), eps=0.1, c0=2.0,
+                             sparse=True, commit=True, start=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert list(ib.start_sup) == [0, 2] and list(ib.start_p) == [0.25, 0.75]
+    sparse_start(1, sb, sm)
+    assert list(sb.x[:sb.n[0]]) == [0, 2]
+    assert _listed(sb) == pytest.approx({0: 0.225, 2: 0.675}) and sb.lam[0] == pytest.approx(0.1)
+    np.testing.assert_allclose(state.belief[1], [0.225, 0.0, 0.675])
+    ref = SparseFilter(loc, loc.start_state(2, 1), Counter())
+    ref.start(1)
+    assert ref.w == _listed(sb) and ref.lam == sb.lam[0] and ref.events["start-prior"] == 1
+    # without it, the same episode starts all floor, spread over the prior (the three states)
+    plain = ident.localisation(model, np.zeros((3, 1)), eps=0.1, c0=2.0, sparse=True)
+    ib2, _, sb2, sm2 = _filter(plain, 2)
+    assert ib2.start_sup.size == 0
+    sparse_start(1, sb2, sm2)
+    assert _listed(sb2) == pytest.approx({0: 1 / 3, 1: 1 / 3, 2: 1 / 3})
+
+
+def test_the_start_state_prior_needs_the_sources_start_counts():
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    q = np.zeros((2, 1))
+    with pytest.raises(InputError, match="start counts"):
+        ident.localisation(model, q, sparse=True, start=True)
+    with pytest.raises(InputError, match="needs the sparse filter"):
+        ident.localisation(model, q, start=True)
+    world_counts = np.ones(1)
+    with pytest.raises(InputError, match="one non-negative count per source id"):
+        ident.SourceModel.from_outcome_counts(_one_state_world(), np.array([0]), world_counts,
+                                              starts=np.array([1.0, 2.0]))
+
+
+def _one_state_world():
+    from fconcepts.worlds import FiniteWorld
+
+    return FiniteWorld.from_deterministic(np.zeros((1, 1), int), -np.ones((1, 1)),
+                                          np.ones((1, 1), bool), np.ones(1))
+
+
+def test_the_source_counts_its_start_states():
+    """``record_outcomes`` also counts the ids episodes start in: one per episode, only where
+    the world starts (the taxi: the 300 states with the passenger waiting elsewhere than the
+    destination), seen through the agent's sensor; the protocol's source model keeps them."""
+    from fconcepts.learning import learn
+    from fconcepts.worlds.taxi import taxi_world
+
+    world = taxi_world()
+    percept = np.arange(world.n_states)[::-1].copy()  # ids not the world's states
+    res = learn(world, 400, percept=percept, seed=3, record_outcomes=True)
+    assert res.start_counts.sum() == 400 and res.start_counts.shape == (world.n_states,)
+    started = np.flatnonzero(res.start_counts)
+    assert set(started) <= set(percept[np.flatnonzero(world.start > 0)])
+    assert started.size > 200  # 400 draws from 300 equally likely starts
+    assert learn(world, 3, percept=percept, seed=3).start_counts is None

@@ -221,7 +221,7 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
         "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
     "commit_c0": (
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
-         "mapping-free"),
+         "localisation-commit-start", "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),

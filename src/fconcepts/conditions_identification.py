@@ -64,8 +64,8 @@ def _reward_signature(ctx, seed, handover="off"):
 
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
-                  gate=0.0, true_state=False, sparse=False, commit=False):
-    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}"
+                  gate=0.0, true_state=False, sparse=False, commit=False, start=False):
+    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}"
     pr = ctx.params
 
     def make():
@@ -74,7 +74,7 @@ def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, f
                                  kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
                                  prune=pr.localisation_prune, expand=pr.localisation_expand,
-                                 commit=commit)
+                                 commit=commit, start=start)
         # oracle-state: the same advice with the true source state (known mapping)
         return ident.oracle_state(loc, ctx.source_percept) if true_state else loc
 
@@ -133,6 +133,11 @@ IDENTIFICATION = (
               "tried raised to its best tried value when the advice of s ends", False,
               lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
                                               handover="explore")),
+    Condition("localisation-commit-start", "localisation-commit with the start-state prior: "
+              "each episode's belief starts from the source's own start-state counts instead "
+              "of the prior over every state it tried", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              start=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),

@@ -332,7 +332,7 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
     agent = QLearner(world, perceptions["source"].percept, cfg.learner)
     res = agent.learn(cfg.source_episodes, seed=source_seed, record_outcomes=True)
     model = SourceModel.from_outcome_counts(world, perceptions["source"].percept,
-                                            res.outcome_counts)
+                                            res.outcome_counts, starts=res.start_counts)
     check_seed = cfg.seeds.source_check()
     greedy = greedy_check(world, perceptions["source"].percept, res.Q, seed=check_seed,
                           max_steps=cfg.learner.max_steps)

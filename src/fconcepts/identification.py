@@ -40,7 +40,8 @@ from fconcepts.errors import require
 class SourceModel:
     """The source's empirical model over its own states: outcomes of ``(x, a)`` are entries
     ``off[x * m + a]:off[x * m + a + 1]`` of ``p`` (frequency), ``next`` (source id, -1 when
-    the episode ended) and ``r`` (reward); ``visits`` (X, m) counts the tries of each pair."""
+    the episode ended) and ``r`` (reward); ``visits`` (X, m) counts the tries of each pair;
+    ``starts`` (X,), where known, how many of the source's episodes started in each state."""
 
     n_states: int
     n_actions: int
@@ -49,6 +50,7 @@ class SourceModel:
     next: np.ndarray
     r: np.ndarray
     visits: np.ndarray
+    starts: np.ndarray | None = None
 
     @classmethod
     def from_log(cls, x: np.ndarray, a: np.ndarray, x2: np.ndarray, r: np.ndarray,
@@ -78,9 +80,11 @@ class SourceModel:
                    tot.reshape(n_states, n_actions))
 
     @classmethod
-    def from_outcome_counts(cls, world, percept: np.ndarray, counts: np.ndarray) -> SourceModel:
+    def from_outcome_counts(cls, world, percept: np.ndarray, counts: np.ndarray,
+                            starts: np.ndarray | None = None) -> SourceModel:
         """From the per-outcome counts of the source's learning: outcome ``k`` of world pair
-        ``(s, a)`` was seen by the source as ``(percept[s], a) -> (percept[s'_k], r_k)``."""
+        ``(s, a)`` was seen by the source as ``(percept[s], a) -> (percept[s'_k], r_k)``;
+        ``starts``, the source's start counts per own id (``LearningResult.start_counts``)."""
         counts = np.asarray(counts, np.float64)
         require(counts.shape == (world.n_outcomes,),
                 f"counts must have one entry per outcome ({world.n_outcomes})")
@@ -88,8 +92,14 @@ class SourceModel:
         pair = np.repeat(np.arange(world.n_states * m), np.diff(world.offsets))
         percept = np.asarray(percept, np.int64)
         x2 = np.where(world.terminal, -1, percept[world.next_state])
-        return cls.from_log(percept[pair // m], pair % m, x2, world.reward, counts,
-                            int(percept.max()) + 1, m)
+        model = cls.from_log(percept[pair // m], pair % m, x2, world.reward, counts,
+                             int(percept.max()) + 1, m)
+        if starts is None:
+            return model
+        starts = np.asarray(starts, np.float64)
+        require(starts.shape == (model.n_states,) and bool(np.all(starts >= 0)),
+                f"starts must hold one non-negative count per source id ({model.n_states})")
+        return replace(model, starts=starts)
 
     def mean_reward(self) -> tuple[np.ndarray, np.ndarray]:
         """The source's mean immediate reward and its variance per ``(x, a)`` (NaN untried)."""
@@ -198,6 +208,7 @@ class Identification:
     sp_prune: float = 0.1  # times the uniform share 1 / |prior's support|
     sp_expand: float = 0.5
     commit: bool = False  # sparse filter: advise with a committed hypothesis
+    start_prior: np.ndarray | None = None  # sparse filter: (X,) where episodes start
 
     def kernel_bundle(self, n_actions: int) -> kb.IdentInputs:
         """The kernel's :class:`~fconcepts._kernels.bundles.IdentInputs`: the mode, every
@@ -239,7 +250,16 @@ class Identification:
         return (True, share, float(self.sp_expand),
                 np.ascontiguousarray(floor_like), np.ascontiguousarray(self.prior @ self.src_q),
                 prior_best, np.cumsum(self.prior), np.flatnonzero(self.prior > 0.0),
-                bool(self.commit))
+                bool(self.commit), *self._start_arrays())
+
+    def _start_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The start-state prior's support and weights (empty: an episode starts from the
+        prior's floor)."""
+        if self.start_prior is None:
+            return np.zeros(0, np.int64), np.zeros(0)
+        sup = np.flatnonzero(self.start_prior > 0.0)
+        return sup.astype(np.int64), np.ascontiguousarray(self.start_prior[sup],
+                                                          dtype=np.float64)
 
     def start_state(self, n_ids: int, n_actions: int) -> kb.IdentState:
         """A fresh identification state for one target run with ``n_ids`` ids: zero reward
@@ -273,7 +293,7 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                  c0: float = 1000.0, kappa: float = 1.0, sample: bool = False,
                  prior: np.ndarray | None = None, gate: float = 0.0, sparse: bool = False,
                  prune: float = 0.1, expand: float = 0.5,
-                 commit: bool = False) -> Identification:
+                 commit: bool = False, start: bool = False) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
@@ -292,9 +312,15 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     filter only): advise with the values of one source state drawn from the posterior at an
     episode's start and carried through the model with each step (the successor the filter
     believes most), drawn again when the filter has ruled all its successors out (posterior
-    sampling per hypothesis, not per step)."""
+    sampling per hypothesis, not per step). ``start`` (sparse filter only): each episode's
+    belief starts from the source's own start-state counts (``model.starts``), normalised,
+    instead of the prior: the start-state prior."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
     require(sparse or not commit, "committed hypotheses need the sparse filter (sparse=True)")
+    require(sparse or not start, "the start-state prior needs the sparse filter (sparse=True)")
+    require(not start or (model.starts is not None and model.starts.sum() > 0),
+            "the start-state prior needs the source's start counts (SourceModel.starts: "
+            "build the model with from_outcome_counts(..., starts=result.start_counts))")
     require(not (commit and sample), "committed hypotheses and per-step posterior sampling "
             "exclude each other: choose one")
     if sparse:
@@ -327,7 +353,8 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     return Identification(IDENT_LOCALISE, eps=float(eps), c0=float(c0), kappa=float(kappa),
                           model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
                           gate=float(gate), sparse=bool(sparse), sp_prune=float(prune),
-                          sp_expand=float(expand), commit=bool(commit))
+                          sp_expand=float(expand), commit=bool(commit),
+                          start_prior=model.starts / model.starts.sum() if start else None)
 
 
 def oracle_state(base: Identification, source_percept: np.ndarray) -> Identification:

@@ -149,6 +149,9 @@ class LearningResult:
     outcome_counts : ndarray of shape (n_outcomes,), int64, or None
         With ``record_outcomes``: how often each world outcome was drawn (the agent's own
         experience, from which :class:`fconcepts.identification.SourceModel` is built).
+    start_counts : ndarray of shape (n_ids,), int64, or None
+        With ``record_outcomes``: how many episodes started in each of the agent's ids (its
+        own start-state counts, the start-state prior of the mapping-free identification).
     transfer_run : object or None
         The transfer run these episodes used (``transfer.start_run(...)``); pass it as
         ``transfer`` to a later :meth:`QLearner.learn` to continue its identification state.
@@ -165,6 +168,7 @@ class LearningResult:
     level_advised: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
     level_optimal: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
     outcome_counts: np.ndarray | None = None
+    start_counts: np.ndarray | None = None
     transfer_run: Any = None
 
     @property
@@ -271,7 +275,8 @@ class QLearner:
         (``LearningResult.transfer_run``) continues it. ``optimal`` (n_states, n_actions) bool
         marks the world's optimal actions, to score the advice (diagnostic). ``reuse`` is a
         known-mapping baseline: pi-reuse of a past policy over world states.
-        ``record_outcomes`` counts the outcomes drawn (``LearningResult.outcome_counts``).
+        ``record_outcomes`` counts the outcomes drawn (``LearningResult.outcome_counts``) and
+        the ids episodes start in (``LearningResult.start_counts``).
         ``count_bonus`` (beta >= 0) adds the visit-count bonus ``beta / sqrt(C(s, a) + 1)`` to
         ``Q(s, a)`` in the learner's own softmax (the ``count-bonus`` control of
         :mod:`fconcepts.conditions`): it only chooses actions; Q, U and C are updated as
@@ -316,6 +321,7 @@ class QLearner:
                               C=self.C.copy(), level_advised=out.level_advised,
                               level_optimal=out.level_optimal,
                               outcome_counts=out.outcome_counts if record_outcomes else None,
+                              start_counts=out.start_counts if record_outcomes else None,
                               transfer_run=run)
 
     def _transfer_run(self, transfer: Transfer | TransferRun | None) -> TransferRun | None:
@@ -341,7 +347,8 @@ class QLearner:
                           np.zeros(n_episodes, np.bool_), np.zeros(n_episodes, np.int64),
                           np.zeros(n_episodes, np.int64), np.zeros(H + 1, np.int64),
                           np.zeros(H + 1, np.int64),
-                          np.zeros(w.n_outcomes if record_outcomes else 0, np.int64))
+                          np.zeros(w.n_outcomes if record_outcomes else 0, np.int64),
+                          np.zeros(self.n_ids if record_outcomes else 0, np.int64))
 
     def _reuse(self, reuse: PastPolicy | None) -> kb.Reuse:
         """The kernel's pi-reuse bundle, checked against the world."""

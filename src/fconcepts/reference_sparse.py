@@ -45,6 +45,8 @@ class SparseFilter:
         self.src_q = np.asarray(bundle.src_q, float)
         self.eps, self.c0 = float(bundle.eps), float(bundle.c0)
         self.prune, self.expand = float(bundle.sp_prune), float(bundle.sp_expand)
+        self.start_prior = [(int(x), float(p)) for x, p in zip(bundle.start_sup, bundle.start_p,
+                                                                 strict=True)]
         self.state, self.events = state, events
         self.w: dict[int, float] = {}
         self.lam = 0.0
@@ -57,8 +59,15 @@ class SparseFilter:
                      if abs(self.rew[k] - r) <= REWARD_TOL), -1)
 
     def start(self, s: int) -> None:
-        """The belief at an episode's first id ``s``: all floor, times the emission of ``s``."""
-        self.w, self.lam = {}, 1.0
+        """The belief at an episode's first id ``s``: all floor (or ``1 - eps`` of the
+        start-state prior on its states and ``eps`` in the floor), times the emission of
+        ``s``."""
+        if self.start_prior:
+            self.events["start-prior"] += 1
+            self.w = {x: (1.0 - self.eps) * p for x, p in self.start_prior}
+            self.lam = self.eps
+        else:
+            self.w, self.lam = {}, 1.0
         self._emit(s)
 
     def step(self, a: int, r: float, s2: int) -> None:

@@ -185,6 +185,11 @@ class IdentInputs(NamedTuple):
     # committed hypotheses (sparse filter only): advise with one source state drawn from the
     # posterior and carried through the model until the filter rules it out
     commit: bool = False
+    # the start-state prior (sparse filter only): an episode's belief starts on these source
+    # states with these weights (the source's own start counts) instead of the prior's floor;
+    # empty: the floor
+    start_sup: np.ndarray = _I0  # int64
+    start_p: np.ndarray = _E1  # float64, summing to 1
 
 
 class IdentState(NamedTuple):
@@ -239,6 +244,7 @@ class Outputs(NamedTuple):
     level_advised: np.ndarray  # (H + 1,) int64 advised steps per level (accumulated)
     level_optimal: np.ndarray  # (H + 1,) int64 and how many advised an optimal best action
     outcome_counts: np.ndarray  # (K,) int64 outcomes drawn (tables worlds); empty: off
+    start_counts: np.ndarray = _I0  # (n_ids,) int64 each id's episode starts; empty: off
 
 
 class Scratch(NamedTuple):

@@ -155,6 +155,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     score = optimal.shape[0] > 0
     reuse_on = reuse_policy.shape[0] > 0
     count_outcomes = outcome_counts.shape[0] > 0
+    start_counts = out.start_counts
+    count_starts = start_counts.shape[0] > 0
     localise = ident.mode == IDENT_LOCALISE
     truth = ident.truth  # oracle-state: the true source state instead of the filter
     oracle = truth.shape[0] > 0
@@ -189,6 +191,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     for ep in range(params.n_episodes):
         s_w = reset(world, xs, rng_state)
         s = sense(sensor, s_w, xs)
+        if count_starts:
+            start_counts[s] += 1
         if localise:
             if oracle:
                 point_belief(filt, truth[s_w])

@@ -63,6 +63,8 @@ class SparseModel(NamedTuple):
     c0: float
     prune: float
     expand: float
+    start_sup: np.ndarray
+    start_p: np.ndarray
 
 
 @nb.njit(cache=True)
@@ -72,7 +74,7 @@ def sparse_model(ident, state):
     return SparseModel(ident.rew, ident.cls_off, ident.cls_next, ident.cls_p, ident.floor_like,
                        ident.prior, ident.prior_sup, state.belief, state.belief_floor,
                        state.belief_tot, state.smax, ident.eps, ident.c0, ident.sp_prune,
-                       ident.sp_expand)
+                       ident.sp_expand, ident.start_sup, ident.start_p)
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -177,9 +179,17 @@ def _reward_class(rew, r):
 
 @nb.njit(cache=True, _nrt=False)
 def sparse_start(s, sb, sm):
-    """The belief at an episode's first id ``s``: the prior (all floor) times the emission."""
+    """The belief at an episode's first id ``s``: the prior (all floor), or with a start-state
+    prior ``(1 - eps)`` of it on its states and ``eps`` in the floor (the filter's mixing, so
+    that a start the source never had stays possible), times the emission."""
     sparse_clear(sb)
-    sb.lam[0] = 1.0
+    sup = sm.start_sup
+    if sup.shape[0] > 0:
+        for j in range(sup.shape[0]):
+            _add(sb, sup[j], (1.0 - sm.eps) * sm.start_p[j])
+        sb.lam[0] = sm.eps
+    else:
+        sb.lam[0] = 1.0
     _emit_and_record(s, sb, sm)
 
 
