@@ -200,12 +200,14 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: 14). Round 3's rule: among the mapping-free conditions that ``oracle-state`` is the
 #: yardstick of (the same schedule, hand-over and units with the true state), the one with the
 #: highest mean over the two case studies of its jumpstart's ratio to ``oracle-state``'s, on
-#: development seed 0 (``fconcepts compare all --runs 500``): localisation-commit 0.947 and
-#: 0.688 (mean 0.818), localisation-sparse 0.955 and 0.154, localisation 0.954 and 0.226
-#: (docs/identification.md, round 3). (localisation-commit-explore, 0.947 and 0.693, has
-#: another hand-over than oracle-state's; localisation-commit-short's yardstick is
-#: oracle-state-short: 0.940 and 0.544 of oracle-state's.) Round 2 chose localisation.
-MAPPING_FREE = "localisation-commit"
+#: development seed 0 (``fconcepts compare all --runs 500``): localisation-commit-start 0.947
+#: and 0.707 (mean 0.827), localisation-commit 0.947 and 0.688 (0.818), localisation-sparse
+#: 0.955 and 0.154, localisation 0.954 and 0.226 (docs/identification.md, round 3).
+#: (localisation-commit-explore, 0.947 and 0.693, has another hand-over than oracle-state's;
+#: localisation-commit-short's yardstick is oracle-state-short: 0.940 and 0.544 of
+#: oracle-state's.) Round 2 chose localisation; round 3 first localisation-commit, then, the
+#: start-state prior added, localisation-commit-start.
+MAPPING_FREE = "localisation-commit-start"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
     "(chosen on development seed 0, docs/identification.md)", False,
