@@ -416,3 +416,112 @@ def test_the_source_counts_its_start_states():
     assert set(started) <= set(percept[np.flatnonzero(world.start > 0)])
     assert started.size > 200  # 400 draws from 300 equally likely starts
     assert learn(world, 3, percept=percept, seed=3).start_counts is None
+
+
+# -- the edges the mutation check found untested (docs/mutation.md, round 3) -----------------
+
+def test_the_floor_promotes_its_counted_share_when_c0_is_below_one():
+    """The two-state chain with c0 = 0.5 and id 1 counted once in state 1. After the step to
+    id 1 the prediction is 0.45 on each state and the floor 0.1; the emission multiplies state
+    1 by E = 1 + 1 / (0.5 * 0.5) = 5 (2.25), leaves state 0 (0.45), and the floor's mass is
+    0.1 (1 + 1 / 0.5) = 0.3, total 3. Its part on state 1, 0.1 * 1 / 0.5 = 0.2, reaches the
+    share (0.2 >= 0.05 * 3) and is promoted: w = (2.45 / 3 on 1, 0.15 on 0), floor 0.1 / 3,
+    which written out is the dense posterior (1/6, 5/6)."""
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    loc = ident.localisation(model, np.zeros((2, 1)), eps=0.1, c0=0.5, sparse=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    state.belief[1] = [0.0, 1.0]
+    state.belief_tot[1], state.smax[1] = 1.0, 1.0
+    sparse_start(0, sb, sm)
+    sparse_step(0, -1.0, 1, 1, sb, sm)
+    assert _listed(sb) == pytest.approx({1: 2.45 / 3, 0: 0.15})
+    assert sb.lam[0] == pytest.approx(0.1 / 3)
+    np.testing.assert_allclose(_dense(sb, ib), [1 / 6, 5 / 6])
+
+
+def test_an_id_without_counts_gives_no_evidence_even_when_c0_prior_underflows():
+    """An id with no counts (no floor count either) leaves the prediction as it is: E = 1 is
+    not computed, so a c0 so small that c0 * prior is 0 (the smallest double, 5e-324, times
+    1/2) does not turn it into 0 / 0."""
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    loc = ident.localisation(model, np.zeros((2, 1)), eps=0.1, c0=5e-324, sparse=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert 5e-324 * ib.prior[0] == 0.0
+    sparse_start(0, sb, sm)
+    sparse_step(0, -1.0, 1, 1, sb, sm)
+    assert _listed(sb) == pytest.approx({1: 0.45, 0: 0.45}) and sb.lam[0] == pytest.approx(0.1)
+
+
+def test_a_reward_at_the_tolerance_matches_its_class():
+    """A reward exactly REWARD_TOL (1e-9) from the model's 0 is that reward: the prediction
+    follows the model (0.45 each, floor 0.1) and the hypothesis its successor, instead of
+    the prior's fall-back and no successor."""
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 0.0])
+    loc = ident.localisation(model, np.zeros((2, 1)), eps=0.1, c0=2.0, sparse=True,
+                             commit=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    sparse_start(0, sb, sm)
+    sparse_step(0, 1e-9, 1, 1, sb, sm)
+    assert list(sb.x[:2]) == [1, 0]
+    assert _listed(sb) == pytest.approx({1: 0.45, 0: 0.45}) and sb.lam[0] == pytest.approx(0.1)
+    assert sparse_follow(0, 0, -1e-9, 1, sb, sm) == 1
+    assert sparse_follow(0, 0, 2e-9, 1, sb, sm) == -1
+
+
+def test_the_draw_takes_half_open_intervals():
+    """A tracked state j is drawn for u in [acc_(j-1), acc_j) and the floor's state x for t in
+    [cdf(x-1), cdf(x)): a u on a boundary draws the next state, and u = 0 never a state the
+    prior gives no mass (state 0, reached but never tried: prior (0, 1/2, 1/2))."""
+    model = _model(3, 1, [1, 2], [0, 0], [2, 0], [-1.0, -1.0])
+    loc = ident.localisation(model, np.zeros((3, 1)), sparse=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert list(ib.prior_cdf) == [0.0, 0.5, 1.0]
+    sb.n[0], sb.lam[0] = 0, 1.0  # all floor
+    assert sparse_pick(sb, ib, 0.0) == 1
+    assert sparse_pick(sb, ib, 0.5) == 2
+    sb.x[:2], sb.w[:2], sb.mark[[2, 1]], sb.n[0], sb.lam[0] = [2, 1], [0.25, 0.5], [0, 1], 2, 0.25
+    assert sparse_pick(sb, ib, 0.25) == 1  # on the first state's cumulative weight
+    assert sparse_pick(sb, ib, 0.75) == 1  # on the tracked total: the floor's t = 0
+
+
+def test_the_draw_with_no_floor_or_nothing_tracked():
+    """No floor and u beyond the one tracked state's mass (rounding): that state, not a draw
+    from the prior; an empty belief (nothing tracked, no floor): the prior's draw by u itself;
+    from the floor beyond the prior's last weight with only state 0 in the prior: state 0."""
+    model = _model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])  # prior (1/2, 1/2, 0)
+    loc = ident.localisation(model, np.zeros((3, 1)), sparse=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    sb.x[0], sb.w[0], sb.mark[0], sb.n[0], sb.lam[0] = 0, 0.9, 0, 1, 0.0
+    assert sparse_pick(sb, ib, 0.95) == 0
+    sb.n[0], sb.mark[0] = 0, -1
+    assert sparse_pick(sb, ib, 0.25) == 0 and sparse_pick(sb, ib, 0.75) == 1
+    one = _model(2, 1, [0], [0], [1], [-1.0])  # state 1 reached, never tried: prior (1, 0)
+    ib1, _, sb1, _ = _filter(ident.localisation(one, np.zeros((2, 1)), sparse=True), 1)
+    sb1.lam[0] = 1.0
+    assert sparse_pick(sb1, ib1, 1.0) == 0
+
+
+def test_a_committed_hypothesis_takes_the_first_of_equal_successors_and_never_a_massless_one():
+    """State 0 under (0, -1) moves to 1 or 2, in that order in the model: with equal belief
+    the first (1); a tracked successor without mass (a pruning share of 0 keeps it) is ruled
+    out like an untracked one."""
+    model = _model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
+                   [-1.0, -1.0, -5.0, -1.0, -1.0, -5.0], [1, 1, 2, 1, 1, 1])
+    loc = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True, prune=0.0)
+    ib, state, sb, sm = _filter(loc, 3)
+
+    def believe(weights):
+        sb.mark[:] = -1
+        for j, (x, w) in enumerate(weights.items()):
+            sb.x[j], sb.w[j], sb.mark[x] = x, w, j
+        sb.n[0] = len(weights)
+
+    believe({2: 0.5, 1: 0.5})
+    assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 1
+    believe({0: 1.0, 1: 0.0})
+    assert sparse_follow(0, 0, -1.0, 1, sb, sm) == -1
+    ref = SparseFilter(loc, loc.start_state(3, 1), Counter())
+    ref.w = {2: 0.5, 1: 0.5}
+    assert ref.follow(0, 0, -1.0) == 1
+    ref.w = {0: 1.0, 1: 0.0}
+    assert ref.follow(0, 0, -1.0) == -1
