@@ -110,7 +110,12 @@ def relabelled_model(model: SourceModel, perm: np.ndarray) -> SourceModel:
     row = np.repeat(np.arange(model.n_states * m), np.diff(model.off))
     count = model.p * model.visits.reshape(-1)[row]
     x2 = np.where(model.next >= 0, perm[np.maximum(model.next, 0)], -1)
-    return SourceModel.from_log(perm[row // m], row % m, x2, model.r, count, model.n_states, m)
+    new = SourceModel.from_log(perm[row // m], row % m, x2, model.r, count, model.n_states, m)
+    if model.starts is None:
+        return new
+    starts = np.zeros_like(model.starts)
+    starts[perm] = model.starts  # the start counts renumbered alike
+    return replace(new, starts=starts)
 
 
 def relabelled_copy(cfg: ProtocolConfig, ctx: CaseContext, source, seed: int) -> CaseContext:
