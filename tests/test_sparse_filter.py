@@ -7,6 +7,7 @@ loop with it is checked bit for bit against the plain-Python reference in
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -54,6 +55,21 @@ def _dense(sb, ib):
 
 def _listed(sb):
     return {int(x): float(w) for x, w in zip(sb.x[:sb.n[0]], sb.w[:sb.n[0]], strict=True)}
+
+
+def _branching_model():
+    """State 0 under action 0 moves to 1 or 2 (reward -1, in that order in the model) or bumps
+    (reward -5, back to 0); 1 and 2 stay or bump."""
+    return _model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
+                  [-1.0, -1.0, -5.0, -1.0, -1.0, -5.0], [1, 1, 2, 1, 1, 1])
+
+
+def _believe(sb, weights):
+    """Set the tracked list to ``weights`` (state: mass, in that order), no floor change."""
+    sb.mark[:] = -1
+    for j, (x, w) in enumerate(weights.items()):
+        sb.x[j], sb.w[j], sb.mark[x] = x, w, j
+    sb.n[0] = len(weights)
 
 
 # -- a two-state chain, by hand ---------------------------------------------------------------
@@ -243,33 +259,26 @@ def test_a_committed_hypothesis_follows_its_most_believed_successor():
     to 0). The hypothesis 0 after (0, -1) goes to the successor the belief holds most; to the
     one successor still tracked; nowhere (-1) once neither is tracked, after a reward the
     model never gives, or from no hypothesis."""
-    model = _model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
-                   [-1.0, -1.0, -5.0, -1.0, -1.0, -5.0], [1, 1, 2, 1, 1, 1])
+    model = _branching_model()
     loc = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True)
     ib, state, sb, sm = _filter(loc, 3)
 
-    def believe(weights):
-        sb.mark[:] = -1
-        for j, (x, w) in enumerate(weights.items()):
-            sb.x[j], sb.w[j], sb.mark[x] = x, w, j
-        sb.n[0] = len(weights)
-
-    believe({2: 0.3, 1: 0.7})
+    _believe(sb, {2: 0.3, 1: 0.7})
     assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 1
-    believe({2: 0.6, 1: 0.4})
+    _believe(sb, {2: 0.6, 1: 0.4})
     assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 2
-    believe({2: 1.0})
+    _believe(sb, {2: 1.0})
     assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 2
     assert sparse_follow(0, 0, -5.0, 1, sb, sm) == -1  # the bump's successor 0 is not tracked
-    believe({0: 1.0})
+    _believe(sb, {0: 1.0})
     assert sparse_follow(0, 0, -5.0, 1, sb, sm) == 0
-    believe({1: 0.7, 2: 0.3})
+    _believe(sb, {1: 0.7, 2: 0.3})
     assert sparse_follow(0, 0, 3.0, 1, sb, sm) == -1  # a reward the model never gives
-    believe({0: 0.4, 1: 0.3, 2: 0.3})
+    _believe(sb, {0: 0.4, 1: 0.3, 2: 0.3})
     assert sparse_follow(-1, 0, -1.0, 1, sb, sm) == -1  # no hypothesis: nothing to follow
     assert sparse_follow(-1, 0, -5.0, 1, sb, sm) == -1
     out = np.zeros(1)
-    believe({2: 0.25, 0: 0.5})
+    _believe(sb, {2: 0.25, 0: 0.5})
     sb.lam[0] = 0.25  # the floor: the prior's cumulative weights 1/3, 2/3, 1
     for u, want in ((0.1, 2), (0.3, 0), (0.76, 0), (0.85, 1), (0.95, 2)):
         assert sparse_pick(sb, ib, u) == want
@@ -359,9 +368,7 @@ def test_the_start_state_prior_by_hand():
     has no counts, so the emission changes nothing and nothing is pruned (share 0.1 / 3)."""
     model = ident.SourceModel.from_log(np.array([0, 1, 2]), np.zeros(3, int), np.array([1, 2, 0]),
                                        -np.ones(3), np.ones(3), 3, 1)
-    model = ident.SourceModel(*[getattr(model, f) for f in ("n_states", "n_actions", "off", "p",
-                                                            "next", "r", "visits")],
-                              starts=np.array([1.0, 0.0, 3.0]))
+    model = replace(model, starts=np.array([1.0, 0.0, 3.0]))
     loc = ident.localisation(model, np.array([[1.0], [2.0], [4.0]]), eps=0.1, c0=2.0,
                              sparse=True, commit=True, start=True)
     ib, state, sb, sm = _filter(loc, 2)
@@ -505,20 +512,13 @@ def test_a_committed_hypothesis_takes_the_first_of_equal_successors_and_never_a_
     """State 0 under (0, -1) moves to 1 or 2, in that order in the model: with equal belief
     the first (1); a tracked successor without mass (a pruning share of 0 keeps it) is ruled
     out like an untracked one."""
-    model = _model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
-                   [-1.0, -1.0, -5.0, -1.0, -1.0, -5.0], [1, 1, 2, 1, 1, 1])
+    model = _branching_model()
     loc = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True, prune=0.0)
     ib, state, sb, sm = _filter(loc, 3)
 
-    def believe(weights):
-        sb.mark[:] = -1
-        for j, (x, w) in enumerate(weights.items()):
-            sb.x[j], sb.w[j], sb.mark[x] = x, w, j
-        sb.n[0] = len(weights)
-
-    believe({2: 0.5, 1: 0.5})
+    _believe(sb, {2: 0.5, 1: 0.5})
     assert sparse_follow(0, 0, -1.0, 1, sb, sm) == 1
-    believe({0: 1.0, 1: 0.0})
+    _believe(sb, {0: 1.0, 1: 0.0})
     assert sparse_follow(0, 0, -1.0, 1, sb, sm) == -1
     ref = SparseFilter(loc, loc.start_state(3, 1), Counter())
     ref.w = {2: 0.5, 1: 0.5}

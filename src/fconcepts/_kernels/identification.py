@@ -165,6 +165,17 @@ def belief_values(b, src_q, out):
 
 
 @nb.njit(cache=True, _nrt=False)
+def largest_mass(buf):
+    """The largest entry of ``buf`` (masses per action), 0 if none is positive: the gate's
+    confidence once the masses are summed (dense and sparse filters alike)."""
+    best = 0.0
+    for i in range(buf.shape[0]):
+        if buf[i] > best:
+            best = buf[i]
+    return best
+
+
+@nb.njit(cache=True, _nrt=False)
 def belief_confidence(b, src_best, buf):
     """The largest posterior mass on one action being the source's greedy action:
     ``max_a sum_x b[x] [src_best[x] = a]`` (``buf``: scratch of the number of actions)."""
@@ -173,11 +184,7 @@ def belief_confidence(b, src_best, buf):
     for x in range(b.shape[0]):
         if b[x] > 0.0:
             buf[src_best[x]] += b[x]
-    best = 0.0
-    for i in range(buf.shape[0]):
-        if buf[i] > best:
-            best = buf[i]
-    return best
+    return largest_mass(buf)
 
 
 @nb.njit(cache=True, _nrt=False)

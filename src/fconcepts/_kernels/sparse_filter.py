@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from fconcepts._kernels.identification import REWARD_TOL
+from fconcepts._kernels.identification import REWARD_TOL, largest_mass
 
 
 class SparseModel(NamedTuple):
@@ -271,11 +271,7 @@ def sparse_confidence(sb, ident, src_best, buf):
         buf[i] = lam * ident.prior_best[i]
     for j in range(sb.n[0]):
         buf[src_best[sb.x[j]]] += sb.w[j]
-    best = 0.0
-    for i in range(buf.shape[0]):
-        if buf[i] > best:
-            best = buf[i]
-    return best
+    return largest_mass(buf)
 
 
 @nb.njit(cache=True, _nrt=False)
