@@ -282,7 +282,8 @@ def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path
                           seeds=SimpleNamespace(bootstrap=lambda: 0))
     result = SimpleNamespace(config=cfg, source=source, folder=tmp_path, seconds=1.0,
                              optimal=None, data={"none": condition(0.0),
-                                                 "hierarchy": condition(1.0)})
+                                                 "hierarchy": condition(1.0)},
+                             not_applicable={})
     report = write_report(result, world, perceptions, figures=True).read_text()
     assert report.startswith("# chain: reproduction")
     assert "| 1 | 0.1 |" in report and "| not reported |" in report

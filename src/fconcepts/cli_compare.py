@@ -52,7 +52,7 @@ def run_case(cfg: ProtocolConfig, args: argparse.Namespace, jobs: int):
         folder.mkdir(parents=True, exist_ok=True)
         res = pool(results, folder)
     rows = write_compare(res, n_resamples=args.resamples, figures=figures)
-    na = getattr(res, "not_applicable", {})
+    na = res.not_applicable
     for c, why in na.items():
         print(f"{res.config.spec.name}: `{c}` n/a: {why}", flush=True)
     print(f"{res.config.spec.name}: {len(cfg.conditions) - len(na)} conditions x {cfg.runs} runs"

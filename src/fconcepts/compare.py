@@ -109,7 +109,7 @@ def pool(results: list, folder: Path) -> PooledResult:
                         np.repeat(np.arange(len(results)), first.config.runs),
                         tuple(r.config.source_seed for r in results),
                         SimpleNamespace(steps=mean_steps), first.success_rule,
-                        dict(getattr(first, "not_applicable", {})))
+                        dict(first.not_applicable))
 
 
 def _uses_source(name: str) -> bool:
@@ -362,7 +362,7 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
             what = cond.description if cond is not None else "a user's condition"
             tag = f" **(needs {cond.knows})**" if cond and cond.uses_mapping else ""
             lines.append(f"  - `{c}`: {what}{tag}.")
-    for c, why in getattr(result, "not_applicable", {}).items():
+    for c, why in result.not_applicable.items():
         lines.append(f"  - `{c}`: n/a here: {why}.")
     if fig:
         lines += ["", *[f"![{p.stem}]({p.name})" for p in fig]]
@@ -372,7 +372,7 @@ def write_compare(result, n_resamples: int = 1000, figures: bool = True) -> list
 
 def _not_applicable_lines(result) -> list[str]:
     """The conditions asked for that cannot run on this case, and why (no row above)."""
-    na = getattr(result, "not_applicable", {})
+    na = result.not_applicable
     text = "; ".join(f"`{c}`: {why}" for c, why in na.items())
     return ["", f"n/a on this case (not run): {text}."] if na else []
 

@@ -195,7 +195,7 @@ def write_report(result, world, perceptions, figures: bool = True) -> Path:
         f"{cfg.runs} runs x {cfg.episodes} episodes per condition ({', '.join(conditions)}), "
         f"{cfg.seeds_line()}; wall time {result.seconds:.1f} s. Parameters: `config.json`.",
         *[f"`{c}`: n/a on this case (not run): {why}." for c, why in
-          getattr(result, "not_applicable", {}).items()],
+          result.not_applicable.items()],
         "",
         "## Source agent", "",
         f"- Learned {cfg.source_episodes} episodes ({src.n_cut} cut at "
