@@ -42,10 +42,11 @@ def lookup(q, u, lo, hi, cq, cu, scratch=None):
 
 
 @settings(max_examples=300, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 9), n=st.integers(1, 40),
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 14), n=st.integers(1, 40),
        first=st.integers(1, 5), grid=st.booleans(), short=st.booleans())
 def test_nearest_concept_equals_the_plain_loop(seed, m, n, first, grid, short):
-    """``short``: scratch of exactly n entries (the padding columns are then not summed)."""
+    """``short``: scratch of exactly n entries (the padding columns are then not summed).
+    Up to 14 actions: a second pass of six adds to the first's sums."""
     rng = np.random.default_rng(seed)
     cq, cu = concepts(rng, first + n + 3, m, grid)
     lo, hi = first, first + n

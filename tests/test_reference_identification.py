@@ -138,6 +138,10 @@ EXTRAS = {
         c.hierarchy, identification=ident.oracle_state(_loc(c, sample=True, gate=0.5),
                                                        c.source_percept),
         handover="seed")), {"oracle_state", "sampled", "handover"}),
+    "oracle-state sparse commit seed": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=ident.oracle_state(_loc(c, sparse=True, commit=True),
+                                                       c.source_percept),
+        handover="seed", advise_visits=2)), {"oracle_state", "handover"}),
     "localisation gate": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(
         c, gate=0.8))), {"advised", "gate-declined"}),
     "localisation fade": (lambda c: _run(TransferPolicy(c.hierarchy, identification=_loc(c),
@@ -170,6 +174,9 @@ EXTRAS = {
     "localisation-commit seed, fade": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_loc(c, sparse=True, commit=True, c0=3.0), fade=True,
         handover="seed")), {"committed", "redrawn", "handover", "fade-declined"}),
+    "localisation-commit-lazy first visits, c0 3": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, commit=True, lazy=True, c0=3.0),
+        advise_visits=1)), {"committed", "rested", "redrawn"}),
     "hierarchy fade seed": (lambda c: _run(TransferPolicy(c.hierarchy, fade=True,
                                                           handover="seed")),
                             {"fade-declined", "handover"}),
@@ -177,6 +184,9 @@ EXTRAS = {
                                                               advise_visits=2)), {"handover"}),
     "flat tau explore": (lambda c: _run(TransferPolicy(c.hierarchy, levels="flat", tau=0.3,
                                                        handover="explore")), {"handover"}),
+    "oracle-query flat": (lambda c: _run(TransferPolicy(c.hierarchy, levels="flat",
+                                                        query_points=c.source_points())),
+                          {"advised"}),
     "oracle-query seed": (lambda c: _run(TransferPolicy(c.hierarchy, handover="seed",
                                                         query_points=c.source_points())),
                           {"handover"}),
@@ -197,6 +207,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "localisation-commit": {"committed", "redrawn"},
     "localisation-commit-explore": {"committed", "handover"},
     "localisation-commit-start": {"committed", "start-prior"},
+    "localisation-commit-lazy": {"committed", "start-prior", "rested", "resumed"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},
@@ -261,6 +272,30 @@ def test_generic_prediction_equals_reference(context, variant, monkeypatch):
     n_actions = context.ctx.world.n_actions
     assert setup.transfer.identification.kernel_bundle(n_actions).rew.size == 0
     assert_bit_for_bit(*run_both(context, setup))
+
+
+def test_a_resting_filter_whose_advice_never_ends_is_the_filter(context):
+    """The resting filter rests only in ids whose advice has ended: where no advice ends
+    (advise_visits beyond any visit count of the run), its run is the filter's, bit for bit:
+    the same returns, tables, soft counts and random stream."""
+    ctx = context.ctx
+    runs = []
+    for lazy in (False, True):
+        policy = TransferPolicy(ctx.hierarchy, identification=_loc(
+            ctx, sparse=True, commit=True, start=True, lazy=lazy, c0=3.0),
+            advise_visits=10**6)
+        agent = QLearner(ctx.world, ctx.target_percept, context.learner,
+                         q_init=policy.initial_q())
+        runs.append((agent, agent.learn(context.episodes, seed=context.seed, transfer=policy)))
+    (a0, r0), (a1, r1) = runs
+    np.testing.assert_array_equal(r0.returns, r1.returns)
+    np.testing.assert_array_equal(r0.advised, r1.advised)
+    np.testing.assert_array_equal(a0.Q, a1.Q)
+    for f, got, want in zip(r0.transfer_run.state._fields, r1.transfer_run.state,
+                            r0.transfer_run.state, strict=True):
+        np.testing.assert_array_equal(got, want, err_msg=f)
+    assert [int(v) for v in a0._rng] == [int(v) for v in a1._rng]
+    assert r0.advised.sum() == r0.lengths.sum()  # advised throughout: nothing rested
 
 
 def test_a_continued_run_equals_the_reference_continued(context):

@@ -17,10 +17,12 @@ from hypothesis import strategies as st
 from fconcepts import identification as ident
 from fconcepts._kernels import bundles as kb
 from fconcepts._kernels.sparse_filter import (
+    sparse_carry,
     sparse_confidence,
     sparse_follow,
     sparse_model,
     sparse_pick,
+    sparse_resume,
     sparse_sample,
     sparse_start,
     sparse_step,
@@ -286,6 +288,40 @@ def test_a_committed_hypothesis_follows_its_most_believed_successor():
         assert out[0] == ib.src_q[want, 0]
 
 
+def test_the_resting_filter_carries_and_resumes_by_hand():
+    """While the filter rests, the hypothesis follows the model alone. State 0 under action 0
+    moves to 1 (1 try) or 2 (3 tries), both with reward -1, or bumps (reward -5, 2 tries):
+    carried with -1 it goes to 2, the most probable of its class even though 1 comes first
+    in the model; with -5 to 0; with a reward of no class, or from -1, nowhere (-1). From 1,
+    whose outcomes are 1 and 2 once each, the first of the equal ones: 1.
+
+    Resuming at id 0 (no counts yet) from the carried 2: ``1 - eps = 0.8`` on it and the
+    floor ``eps = 0.2``, unchanged by an emission without counts; its soft counts 0.8, floor
+    0.2, one visit. Resuming from -1 is the prior, expanded onto its three states."""
+    model = _model(3, 1, [0, 0, 0, 1, 1, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
+                   [-1.0, -1.0, -5.0, -1.0, -1.0, -1.0], [1, 3, 2, 1, 1, 1])
+    loc = ident.localisation(model, np.array([[1.0], [2.0], [3.0]]), eps=0.2, c0=2.0,
+                             sparse=True, commit=True, lazy=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert [sparse_carry(0, 0, r, 1, sm) for r in (-1.0, -5.0, 7.0)] == [2, 0, -1]
+    assert sparse_carry(-1, 0, -1.0, 1, sm) == -1
+    assert sparse_carry(1, 0, -1.0, 1, sm) == 1
+    sparse_resume(2, 0, sb, sm)
+    assert _listed(sb) == pytest.approx({2: 0.8}) and sb.lam[0] == pytest.approx(0.2)
+    np.testing.assert_allclose(state.belief[0], [0.0, 0.0, 0.8])
+    assert state.belief_floor[0] == pytest.approx(0.2) and state.belief_tot[0] == 1.0
+    sparse_resume(-1, 1, sb, sm)
+    assert _listed(sb) == pytest.approx({0: 1 / 3, 1: 1 / 3, 2: 1 / 3}) and sb.lam[0] == 0.0
+
+    ref = SparseFilter(loc, loc.start_state(2, 1), Counter())  # the reference, alike
+    assert [ref.carry(0, 0, r) for r in (-1.0, -5.0, 7.0)] == [2, 0, -1]
+    assert ref.carry(1, 0, -1.0) == 1
+    ref.resume(2, 0)
+    assert ref.w == pytest.approx({2: 0.8}) and ref.lam == pytest.approx(0.2)
+    ref.resume(-1, 1)
+    assert ref.w == pytest.approx({0: 1 / 3, 1: 1 / 3, 2: 1 / 3}) and ref.events["resumed"] == 2
+
+
 def test_the_draw_at_the_edges():
     """Rounding that leaves ``u`` beyond the tracked mass with no floor gives the last
     tracked state; a draw from the floor beyond the prior's last weight gives the last state
@@ -354,6 +390,8 @@ def test_bad_options_are_refused():
         ident.localisation(model, q, sparse=True, prune=-0.1)
     with pytest.raises(InputError, match="sparse filter"):
         ident.localisation(model, q, commit=True)
+    with pytest.raises(InputError, match="resting filter"):
+        ident.localisation(model, q, sparse=True, lazy=True)
     with pytest.raises(InputError, match="exclude each other"):
         ident.localisation(model, q, sparse=True, commit=True, sample=True)
     many = _model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])

@@ -207,7 +207,9 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: (localisation-commit-explore, 0.947 and 0.693, has another hand-over than oracle-state's;
 #: localisation-commit-short's yardstick is oracle-state-short: 0.940 and 0.544 of
 #: oracle-state's.) Round 2 chose localisation; round 3 first localisation-commit, then, the
-#: start-state prior added, localisation-commit-start.
+#: start-state prior added, localisation-commit-start. (localisation-commit-lazy, the same
+#: with the resting filter, gives 0.947 and 0.707 on 200 development runs against the alias's
+#: 0.947 and 0.709: the alias stays.)
 MAPPING_FREE = "localisation-commit-start"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
@@ -224,7 +226,7 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
         "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
     "commit_c0": (
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
-         "localisation-commit-start", "mapping-free"),
+         "localisation-commit-start", "localisation-commit-lazy", "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),

@@ -73,8 +73,9 @@ def _reward_signature(ctx, seed, handover="off"):
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
                   gate=0.0, true_state=False, sparse=False, commit=False, start=False,
-                  truth="source"):
-    key = f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}-{truth}"
+                  truth="source", lazy=False):
+    key = (f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}-{truth}"
+           f"{'-lazy' if lazy else ''}")
     pr = ctx.params
 
     def make():
@@ -83,7 +84,7 @@ def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, f
                                  kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
                                  prune=pr.localisation_prune, expand=pr.localisation_expand,
-                                 commit=commit, start=start)
+                                 commit=commit, start=start, lazy=lazy)
         if not true_state:
             return loc
         # oracle-state: the same advice with the true source state (known mapping);
@@ -151,6 +152,12 @@ IDENTIFICATION = (
               "of the prior over every state it tried", False,
               lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
                                               start=True)),
+    Condition("localisation-commit-lazy", "localisation-commit-start whose filter rests "
+              "while the target is in an id whose advice has ended (the hypothesis carried "
+              "by the source's model alone) and resumes from the carried hypothesis at the "
+              "next id still advised: the resting filter", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              start=True, lazy=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),

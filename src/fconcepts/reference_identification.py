@@ -250,6 +250,7 @@ class Advisor:
         self.handover, self.H, self.n = "off", 0, 0  # no policy: nothing is advised
         self.sf: SparseFilter | None = None
         self.commit, self.h = False, -1  # committed hypotheses: the source state acted on
+        self.lazy = self.resting = False  # the resting filter
         if policy is not None:
             self._read(policy)
 
@@ -275,6 +276,7 @@ class Advisor:
         self.sf = SparseFilter(self.ident, self.state, self.events) if (
             self.localise and self.ident.sparse and self.ident.truth is None) else None
         self.commit = self.sf is not None and self.ident.commit
+        self.lazy, self.resting = self.commit and self.ident.lazy, False  # the resting filter
         # oracle-state (known mapping): the belief is the point mass on the true source state
         truth = None if self.ident is None else self.ident.truth
         self.truth = None if truth is None else [int(x) for x in truth]
@@ -392,6 +394,7 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
         s = int(percept[s_w])
         if adv.sf is not None:
             adv.sf.start(s)
+            adv.resting = False
             if adv.commit:
                 adv.h = adv.sf.draw(rng.uniform())
         elif adv.localise:
@@ -429,13 +432,22 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
                 state.rsq[s, a] += r * r
             if adv.handover != "off" and M < adv.n and n == adv.n:  # the advice of s ends
                 adv.hand_over(s, s_w, Q, U, C)
-            if adv.sf is not None and not done:
-                adv.sf.step(a, r, s2)
-                if adv.commit:
-                    adv.h = adv.sf.follow(adv.h, a, r)
-                    if adv.h < 0:
-                        events["redrawn"] += 1
-                        adv.h = adv.sf.draw(rng.uniform())
+            if adv.lazy and not done and int(max(C[s2])) >= adv.n:
+                events["rested"] += 1  # s2 is advised no more: the filter rests
+                adv.resting = True
+                adv.h = adv.sf.carry(adv.h, a, r)
+            elif adv.sf is not None and not done:
+                if adv.resting:  # the filter resumes from the carried hypothesis
+                    adv.h = adv.sf.carry(adv.h, a, r)
+                    adv.sf.resume(adv.h, s2)
+                    adv.resting = False
+                else:
+                    adv.sf.step(a, r, s2)
+                    if adv.commit:
+                        adv.h = adv.sf.follow(adv.h, a, r)
+                if adv.commit and (adv.h < 0 or adv.h not in adv.sf.w):
+                    events["redrawn"] += 1
+                    adv.h = adv.sf.draw(rng.uniform())
             elif adv.localise and not done:
                 adv.filt = adv.believe(s2_w) if adv.truth is not None else \
                     filter_step(adv.filt, a, r, s2, adv.fm, state, events)

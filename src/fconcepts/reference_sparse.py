@@ -25,7 +25,8 @@ from fconcepts._kernels.identification import REWARD_TOL
 
 class SparseFilter:
     """One run's sparse filter over the source's states: ``start(s)`` at an episode's first
-    id, ``step(a, r, s2)`` after each non-final transition; ``values()``, ``draw(u)`` and
+    id, ``step(a, r, s2)`` after each non-final transition (``resume(h, s2)`` instead after the
+    resting filter's rest); ``values()``, ``draw(u)`` and
     ``confidence(greedy)`` read the belief. ``state`` (an ``IdentState`` with the sparse
     fields) holds the run's soft counts and is updated in place."""
 
@@ -93,6 +94,13 @@ class SparseFilter:
             self.events["prior-fallback"] += 1
             self.w, self.lam = {}, 1.0
         self._emit(s2)
+
+    def resume(self, h: int, s: int) -> None:
+        """The resting filter's resumption at id ``s``: ``1 - eps`` on the carried hypothesis
+        ``h`` and ``eps`` in the floor (all floor when ``h`` is -1), times the emission."""
+        self.events["resumed"] += 1
+        self.w, self.lam = ({h: 1.0 - self.eps}, self.eps) if h >= 0 else ({}, 1.0)
+        self._emit(s)
 
     def _emit(self, s: int) -> None:
         """Emission of ``s``, normalisation, expansion, pruning, and the counts of ``s``."""
@@ -186,6 +194,20 @@ class SparseFilter:
             x2 = self.cls_next[o]
             if x2 in self.w and self.w[x2] > best_w:
                 best, best_w = x2, self.w[x2]
+        return best
+
+    def carry(self, h: int, a: int, r: float) -> int:
+        """The committed hypothesis ``h`` carried by the model alone while the filter rests:
+        its most probable successor of the reward's class (the first of equal ones); -1 if
+        it has none."""
+        c = self._reward_class(r)
+        if c < 0 or h < 0:
+            return -1
+        row = (c * self.m + a) * len(self.prior) + h
+        best, best_p = -1, 0.0
+        for o in range(self.cls_off[row], self.cls_off[row + 1]):
+            if self.cls_p[o] > best_p:
+                best, best_p = self.cls_next[o], self.cls_p[o]
         return best
 
     def confidence(self, greedy: list[int]) -> float:

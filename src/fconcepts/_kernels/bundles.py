@@ -190,6 +190,9 @@ class IdentInputs(NamedTuple):
     # empty: the floor
     start_sup: np.ndarray = _I0  # int64
     start_p: np.ndarray = _E1  # float64, summing to 1
+    # the resting filter (committed hypotheses only): the filter rests while the target is in
+    # an id whose advice has ended, the hypothesis carried by the model alone
+    lazy: bool = False
 
 
 class IdentState(NamedTuple):

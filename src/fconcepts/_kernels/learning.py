@@ -34,11 +34,13 @@ from fconcepts._kernels.identification import (
 )
 from fconcepts._kernels.rng import uniform
 from fconcepts._kernels.sparse_filter import (
+    sparse_carry,
     sparse_commit_values,
     sparse_confidence,
     sparse_follow,
     sparse_model,
     sparse_pick,
+    sparse_resume,
     sparse_sample,
     sparse_start,
     sparse_step,
@@ -70,6 +72,16 @@ def _softmax_sample(vals, tau, rng_state, buf):
         if r < acc:
             return i
     return m - 1
+
+
+@nb.njit(cache=True, inline="always")
+def _advice_ended(C, s, m, h_adv):
+    """Whether the advice of id ``s`` has ended: its most-tried action has ``h_adv``
+    visits or more."""
+    for i in range(m):
+        if C[s, i] >= h_adv:
+            return True
+    return False
 
 
 @nb.njit(cache=True)
@@ -120,7 +132,9 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
         ``IDENT_LOCALISE`` filters, along each episode, a posterior over the source's own
         states with the source's empirical model and advises with the posterior mean of
         ``src_q`` (``sample``: the values of one source state drawn from it; ``gate``: only
-        when the posterior is that confident of one greedy action). Per-level counters are
+        when the posterior is that confident of one greedy action; ``commit``: the values of a
+        committed hypothesis; ``lazy``, with it: the filter rests while the target is in an
+        id whose advice has ended). Per-level counters are
         indexed by ``H - M`` (at least 1) for these modes.
     state : IdentState
         The target's identification state of this run (reward sums; the localisation
@@ -176,6 +190,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     sm = sparse_model(ident, state)
     commit = sparse and ident.commit
     h = -1  # the committed hypothesis (a source state)
+    lazy = commit and ident.lazy  # the resting filter
+    resting = False
     n_dense = 0 if sparse else n_x
     scratch = Scratch(np.empty(m), np.empty(m), np.empty(action_values.shape[0] + PAD),
                       np.empty(m), np.empty(m), np.empty(n_dense), np.empty(n_dense), sb)
@@ -198,6 +214,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 point_belief(filt, truth[s_w])
             elif sparse:
                 sparse_start(s, sb, sm)
+                resting = False
                 if commit:
                     h = sparse_pick(sb, ident, uniform(rng_state))
             else:
@@ -298,12 +315,20 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
             if localise and not done:
                 if oracle:
                     point_belief(filt, truth[s2_w])
+                elif lazy and _advice_ended(C, s2, m, h_adv):
+                    resting = True  # s2 is advised no more: the filter rests
+                    h = sparse_carry(h, a, r, m, sm)
                 elif sparse:
-                    sparse_step(a, r, s2, m, sb, sm)
-                    if commit:
-                        h = sparse_follow(h, a, r, m, sb, sm)
-                        if h < 0:
-                            h = sparse_pick(sb, ident, uniform(rng_state))
+                    if resting:  # the filter resumes from the carried hypothesis
+                        h = sparse_carry(h, a, r, m, sm)
+                        sparse_resume(h, s2, sb, sm)
+                        resting = False
+                    else:
+                        sparse_step(a, r, s2, m, sb, sm)
+                        if commit:
+                            h = sparse_follow(h, a, r, m, sb, sm)
+                    if commit and (h < 0 or sb.mark[h] < 0):  # ruled out: draw again
+                        h = sparse_pick(sb, ident, uniform(rng_state))
                 else:
                     filter_step(filt, a, r, s2, m, ident, state, pred)
             ret += r

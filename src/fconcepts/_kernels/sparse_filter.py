@@ -30,6 +30,14 @@ plus a *floor* of mass ``lam`` shaped like the prior:
 - **Recording**: ``belief(s, x) += w(x)``, ``floor(s) += lam``, ``tot(s) += 1``, as the dense
   filter's ``counts(s) += b``.
 
+- **Resting** (``lazy``, committed hypotheses only): the filter's belief is read only where
+  the target is advised, so while the target is in an id whose advice has ended the filter
+  rests. The committed hypothesis is then carried by the source's model alone
+  (:func:`sparse_carry`: its most probable successor of the reward's class), and when the
+  target reaches an id that is still advised the filter resumes from it
+  (:func:`sparse_resume`: ``1 - eps`` on the carried hypothesis, ``eps`` in the floor, as an
+  episode's start). The ids whose advice has ended get no more soft counts.
+
 So a concentrated posterior costs a few states a step, and a broad one what the dense filter
 costs. Requires ``kappa = 1`` (the closed form) and the model split by reward. The plain
 Python version it is tested against is :class:`fconcepts.reference_identification.SparseFilter`.
@@ -344,3 +352,35 @@ def sparse_commit_values(h, ident, out):
     """``out = src_q[h]``: the values of the committed hypothesis."""
     for i in range(out.shape[0]):
         out[i] = ident.src_q[h, i]
+
+
+@nb.njit(cache=True, _nrt=False)
+def sparse_carry(h, a, r, m, sm):
+    """The committed hypothesis ``h`` carried through a step while the filter rests: its
+    successor under action ``a`` with reward ``r`` that the source's model makes most
+    probable (the first of equal ones, in the model's order); -1 when the model gives it no
+    such successor, or ``h`` is -1."""
+    c = _reward_class(sm.rew, r)
+    if c < 0 or h < 0:
+        return -1
+    off, nxt, p = sm.cls_off, sm.cls_next, sm.cls_p
+    row = (c * m + a) * sm.prior.shape[0] + h
+    best, best_p = -1, 0.0
+    for o in range(off[row], off[row + 1]):
+        if p[o] > best_p:
+            best, best_p = nxt[o], p[o]
+    return best
+
+
+@nb.njit(cache=True, _nrt=False)
+def sparse_resume(h, s, sb, sm):
+    """The belief when the filter resumes at id ``s`` after resting: ``1 - eps`` on the
+    carried hypothesis ``h`` and ``eps`` in the floor (all floor, the prior, when ``h`` is
+    -1), times the emission of ``s``."""
+    sparse_clear(sb)
+    if h >= 0:
+        _add(sb, h, 1.0 - sm.eps)
+        sb.lam[0] = sm.eps
+    else:
+        sb.lam[0] = 1.0
+    _emit_and_record(s, sb, sm)
