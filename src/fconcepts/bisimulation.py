@@ -49,7 +49,7 @@ import numpy as np
 from fconcepts._kernels import bisimulation as kbis
 from fconcepts._kernels import transport as kot
 from fconcepts.errors import require
-from fconcepts.identification import SourceModel
+from fconcepts.source_model import SourceModel
 
 log = logging.getLogger(__name__)
 

@@ -22,7 +22,7 @@ from fconcepts import identification as ident
 from fconcepts.bisimulation import bisimulation_metric
 from fconcepts.errors import require
 from fconcepts.hierarchy import Hierarchy
-from fconcepts.identification import SourceModel
+from fconcepts.source_model import SourceModel
 from fconcepts.transfer import PolicyReuse, TransferPolicy
 from fconcepts.worlds.base import FiniteWorld
 

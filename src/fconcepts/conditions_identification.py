@@ -25,7 +25,7 @@ from fconcepts import bisimulation as bis
 from fconcepts import identification as ident
 from fconcepts.conditions_base import CaseContext, Condition, RunSetup
 from fconcepts.errors import require
-from fconcepts.identification import SourceModel
+from fconcepts.source_model import SourceModel
 from fconcepts.transfer import TransferPolicy
 
 log = logging.getLogger(__name__)

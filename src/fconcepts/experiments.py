@@ -23,10 +23,10 @@ from fconcepts.conditions_base import CaseContext, ConditionParams
 from fconcepts.errors import require
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds
-from fconcepts.identification import SourceModel
 from fconcepts.learning import LearnerConfig, QLearner, rng_state, sensor_bundle, world_bundle
 from fconcepts.perception import Perception
 from fconcepts.seeding import Seeds
+from fconcepts.source_model import SourceModel
 from fconcepts.worlds.base import FiniteWorld
 
 log = logging.getLogger(__name__)
