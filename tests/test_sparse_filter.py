@@ -312,6 +312,12 @@ def test_the_resting_filter_carries_and_resumes_by_hand():
     assert state.belief_floor[0] == pytest.approx(0.2) and state.belief_tot[0] == 1.0
     sparse_resume(-1, 1, sb, sm)
     assert _listed(sb) == pytest.approx({0: 1 / 3, 1: 1 / 3, 2: 1 / 3}) and sb.lam[0] == 0.0
+    # from -1 at id 0, which has counts (0.8 on state 2): the floor (mass 1, posterior 1 + 1 /
+    # c0 = 1.5) promotes state 2 (lam 0.8 / c0 = 0.4), normalised 0.4 / 1.5, and the rest of
+    # the floor (1.1 / 1.5) is expanded onto the three states: 2 first, then 0 and 1
+    sparse_resume(-1, 0, sb, sm)
+    assert list(sb.x[:3]) == [2, 0, 1]
+    assert _listed(sb) == pytest.approx({2: 0.4 / 1.5 + 1.1 / 4.5, 0: 1.1 / 4.5, 1: 1.1 / 4.5})
 
     ref = SparseFilter(loc, loc.start_state(2, 1), Counter())  # the reference, alike
     assert [ref.carry(0, 0, r) for r in (-1.0, -5.0, 7.0)] == [2, 0, -1]
@@ -388,6 +394,15 @@ def test_bad_options_are_refused():
         ident.localisation(model, q, sparse=True, prune=1.2, expand=0.5)
     with pytest.raises(InputError, match="prune >= 0"):
         ident.localisation(model, q, sparse=True, prune=-0.1)
+    with pytest.raises(InputError, match="eps < expand"):
+        ident.localisation(model, q, sparse=True, eps=0.6, expand=0.5)
+    with pytest.raises(InputError, match="expand < 1"):
+        ident.localisation(model, q, sparse=True, expand=1.5)
+    # distinct rewards must lie more than twice the tolerance (1e-9) apart
+    near = _model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 2.5e-9])
+    assert ident.localisation(near, q, sparse=True).sparse
+    with pytest.raises(InputError, match=r"more than 2e-09 apart"):
+        ident.localisation(_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 2e-9]), q, sparse=True)
     with pytest.raises(InputError, match="sparse filter"):
         ident.localisation(model, q, commit=True)
     with pytest.raises(InputError, match="resting filter"):

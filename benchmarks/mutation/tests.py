@@ -40,10 +40,13 @@ LEARNING = [
 
 ARGS = [
     "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore::RuntimeWarning",
-    "tests/test_transfer_units.py", "tests/test_lookup.py", "tests/test_sparse_filter.py",
+    # the fast hand-computed tests first, the lookup's (only the learning kernel's lookup
+    # lines and advice.py reach it) last: the order only changes how soon a mutant is killed
     *(f"tests/test_identification.py::{t}" for t in IDENTIFICATION),
     *(f"tests/test_learning.py::{t}" for t in LEARNING),
-    "tests/test_reference_identification.py", "-k", "small or not (gridworld or taxi)",
+    "tests/test_sparse_filter.py", "tests/test_reference_identification.py",
+    "tests/test_transfer_units.py", "tests/test_lookup.py",
+    "-k", "small or not (gridworld or taxi)",
 ]
 
 if __name__ == "__main__":
