@@ -215,6 +215,43 @@ def test_condition_parameters_reach_their_conditions(grid, tmp_path):
     assert saved["condition_params"]["localisation_c0"] == 10.0
 
 
+def test_the_tight_filter_is_commit_start_with_its_own_pruning_share(grid):
+    """localisation-commit-tight prunes at ``tight_prune`` (not ``localisation_prune``) times
+    the uniform share; at the same share it runs localisation-commit-start's arrays bit for
+    bit, and at its own share it prunes more and so runs otherwise."""
+    from dataclasses import replace
+
+    from fconcepts.conditions_base import ConditionParams
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+    names = ("localisation-commit-start", "localisation-commit-tight")
+
+    def runs(**params):
+        c = cfg.with_(conditions=names, condition_params=ConditionParams(**params))
+        c_ctx = replace(ctx, params=c.condition_params)
+        ident = [CONDITIONS[n].setup(c_ctx, run_seeds[0]).transfer.identification
+                 for n in names]
+        return run_one(c, c_ctx, run_seeds[0]), ident
+
+    same, (start, tight) = runs(tight_prune=0.1)
+    support = int(np.count_nonzero(tight.prior))
+    assert support > 100
+    assert start.pruning_share() == tight.pruning_share() == 0.1 / support
+    for f in ("returns", "advised", "greedy_return"):
+        np.testing.assert_array_equal(same[f"localisation-commit-tight/{f}"],
+                                      same[f"localisation-commit-start/{f}"])
+    own, (start, tight) = runs()
+    assert tight.pruning_share() == pytest.approx(0.3 / support) and start.sp_prune == 0.1
+    assert not np.array_equal(own["localisation-commit-tight/returns"],
+                              own["localisation-commit-start/returns"])
+    np.testing.assert_array_equal(own["localisation-commit-start/returns"],
+                                  same["localisation-commit-start/returns"])
+    moved, _ = runs(localisation_prune=0.5)  # the other conditions' share does not reach it
+    np.testing.assert_array_equal(moved["localisation-commit-tight/returns"],
+                                  own["localisation-commit-tight/returns"])
+
+
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
     """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
     report says what it stands for and on what it was chosen (SPEC 10)."""

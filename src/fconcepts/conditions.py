@@ -209,8 +209,11 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: oracle-state's.) Round 2 chose localisation; round 3 first localisation-commit, then, the
 #: start-state prior added, localisation-commit-start. (localisation-commit-lazy, the same
 #: with the resting filter, gives 0.947 and 0.707 on 200 development runs against the alias's
-#: 0.947 and 0.709: the alias stays.)
-MAPPING_FREE = "localisation-commit-start"
+#: 0.947 and 0.709: the alias stays.) With the pruning share swept (200 development runs of
+#: each case), localisation-commit-tight (localisation-commit-start pruning at 0.3 of the
+#: uniform share, not 0.1) gives 0.947 and 0.740 (mean 0.844) against 0.947 and 0.709
+#: (0.828), and is now the alias.
+MAPPING_FREE = "localisation-commit-tight"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
     "(chosen on development seed 0, docs/identification.md)", False,
@@ -226,8 +229,12 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
         "development root seed 0 (60 taxi runs) among 1, 30, 300, 1000, 3000 and 1e6"),
     "commit_c0": (
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
-         "localisation-commit-start", "localisation-commit-lazy", "mapping-free"),
+         "localisation-commit-start", "localisation-commit-lazy", "localisation-commit-tight",
+         "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
+    "tight_prune": (("localisation-commit-tight", "mapping-free"),
+                    "development root seed 0 (200 runs of each case) among 0.1, 0.2, 0.3, 0.5, "
+                    "0.7 and 1"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),
 }

@@ -54,6 +54,10 @@ class ConditionParams:
     commit_c0 : float
         localisation-commit: the emission's pseudo-count (chosen on development root seed 0
         among 300, 1000, 3000, 1e4, 1e5 and 1e6; docs/identification.md, round 3).
+    tight_prune : float
+        localisation-commit-tight: its sparse filter's pruning share, in place of
+        ``localisation_prune`` (times the uniform share; chosen on development root seed 0
+        among 0.1, 0.2, 0.3, 0.5, 0.7 and 1; docs/identification.md, round 3).
     short_advice : int
         localisation-short: advise while a state's most-tried action has fewer visits than
         this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
@@ -83,6 +87,7 @@ class ConditionParams:
     localisation_kappa: float = _default(ident.localisation, "kappa")
     localisation_prune: float = _default(ident.localisation, "prune")
     commit_c0: float = 1e4
+    tight_prune: float = 0.3
     localisation_expand: float = _default(ident.localisation, "expand")
     short_advice: int = 5
     signature_level: int = _default(ident.signature_identification, "level")
@@ -101,6 +106,7 @@ class ConditionParams:
                 and self.commit_c0 > 0.0,
                 "localisation_c0, commit_c0 and localisation_kappa must be > 0")
         require(self.bisimulation_tol > 0.0, "bisimulation_tol must be > 0")
+        require(self.tight_prune >= 0.0, f"tight_prune must be >= 0, got {self.tight_prune}")
         for name in ("short_advice", "signature_level", "model_level", "bisimulation_max_iter"):
             v = getattr(self, name)
             require(isinstance(v, int | np.integer) and v >= 1,

@@ -207,7 +207,7 @@ class ProtocolConfig:
                            f"(used by {', '.join(used)}): chosen on {how}")
         if "mapping-free" in self.conditions:
             out.append(f"`mapping-free` = `{MAPPING_FREE}`: chosen on development root seed 0 "
-                       "(500 runs of both cases) as the mapping-free condition with the highest "
+                       "(200 runs of both cases) as the mapping-free condition with the highest "
                        "mean ratio of its jumpstart to oracle-state's (whose schedule, hand-over "
                        "and units it shares)")
         return out
