@@ -51,8 +51,11 @@ EPISODES, MAX_STEPS = 5, 150
 
 def case_study(name: str) -> SimpleNamespace:
     thresholds, source_episodes = CASES[name]
+    # the taxi's bisimulation metric takes 30 s to its fixed point; the comparison needs a
+    # matching (the truth array bisimulation advises with), not the fixed point: 3 sweeps
+    params = ConditionParams(bisimulation_max_iter=3) if name == "taxi" else ConditionParams()
     cfg = ProtocolConfig(case=name, runs=1, episodes=EPISODES, thresholds=thresholds,
-                         source_episodes=source_episodes)
+                         source_episodes=source_episodes, condition_params=params)
     world, perceptions = make_case(cfg)
     ctx = case_context(cfg, world, perceptions, train_source(cfg, world, perceptions))
     return SimpleNamespace(ctx=ctx, learner=dataclasses.replace(cfg.learner, max_steps=MAX_STEPS),

@@ -62,7 +62,7 @@ def test_evaluation_seeds_come_from_the_reserved_range_and_never_coincide():
     roots, sources = zip(*(seeding.evaluation(k) for k in range(200)), strict=True)
     both = set(roots) | set(sources)
     assert len(both) == 400  # no root is a source, no two evaluations share a seed
-    assert min(both) == seeding.EVALUATION_BASE > max(seeding.DEVELOPMENT)
+    assert min(both) == seeding.EVALUATION_BASE > seeding.DEVELOPMENT[-1]  # not max(): 1e9 steps
     assert all(seeding.is_evaluation_source(s) for s in sources)
     assert not any(seeding.is_evaluation_source(r) for r in roots)
     assert seeding.evaluation(3) == (10**9 + 6, 10**9 + 7)

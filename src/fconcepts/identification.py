@@ -143,7 +143,7 @@ class Identification:
     def kernel_bundle(self, n_actions: int) -> kb.IdentInputs:
         """The kernel's :class:`~fconcepts._kernels.bundles.IdentInputs`: the mode, every
         option by name, and the source's arrays (empty where the mode has none)."""
-        f = np.ascontiguousarray
+        f = kb.kernel_array  # one kind of array, one compiled kernel
         e1, e2 = np.zeros(0), np.zeros((0, n_actions))
         sig = [f(a, dtype=np.float64) if a is not None else e for a, e in
                ((self.sig_mean, e2), (self.sig_var, e2), (self.sig_logprior, e1))]

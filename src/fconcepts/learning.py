@@ -195,7 +195,7 @@ def world_bundle(world: FiniteWorld) -> kb.World:
 def sensor_bundle(percept: np.ndarray) -> kb.Sensor:
     """The kernel's :class:`~fconcepts._kernels.bundles.Sensor` of a percept table (world
     state -> id, ``SENSOR_TABLE``)."""
-    return kb.Sensor(SENSOR_TABLE, np.ascontiguousarray(percept, dtype=np.int64))
+    return kb.Sensor(SENSOR_TABLE, kb.kernel_array(percept, np.int64))
 
 
 def _as_percept(world: FiniteWorld, percept: np.ndarray | None) -> tuple[np.ndarray, int]:
@@ -243,7 +243,7 @@ class QLearner:
             require(q0.shape in ((m,), shape),
                     f"q_init must have shape ({m},) or {shape}, got {q0.shape}")
             require(bool(np.all(np.isfinite(q0))), "q_init must be finite")
-            self.Q = np.array(np.broadcast_to(q0, shape), dtype=np.float64)
+            self.Q = np.array(np.broadcast_to(q0, shape), dtype=np.float64, order="C")
         self.U = np.full(shape, float(self.config.U0))
         self.C = np.zeros(shape, dtype=np.int64)
         self._mean = np.zeros(shape)

@@ -263,6 +263,15 @@ class Scratch(NamedTuple):
     sb: SparseBelief = _NO_SB  # the sparse filter's belief (empty: off)
 
 
+def kernel_array(a, dtype) -> np.ndarray:
+    """``a`` as the kernels are given arrays: of ``dtype``, C-contiguous and writable (a copy
+    only where it is not). Numba types a read-only or a Fortran-ordered array apart from a
+    plain one and compiles the whole kernel again for it (about 20 s for
+    :func:`~fconcepts._kernels.learning.run_episodes`), so every caller passes the one kind
+    its cache holds. The values are the same."""
+    return np.require(a, dtype, ("C_CONTIGUOUS", "WRITEABLE"))
+
+
 def sparse_belief(n_x: int) -> SparseBelief:
     """An empty sparse belief over ``n_x`` source states (plain Python; the kernel makes its
     own)."""
