@@ -92,3 +92,30 @@ def test_borrowed_bundles_leak_nothing():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env={**os.environ, "NUMBA_NRT_STATS": "1"})
     assert proc.returncode == 0 and "balanced" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_the_kernels_get_one_kind_of_array():
+    """A read-only or Fortran-ordered array would make numba compile the learning kernel again
+    (about 20 s each, once per kind): the arrays given to the kernels are C-contiguous and
+    writable, with the same values, copied only where they were not."""
+    import numpy as np
+
+    from fconcepts._kernels.bundles import kernel_array
+    from fconcepts.learning import QLearner, sensor_bundle
+    from fconcepts.worlds.taxi import taxi_world
+
+    plain = np.arange(6, dtype=np.int64)
+    assert kernel_array(plain, np.int64) is plain
+    frozen = plain.copy()
+    frozen.flags.writeable = False
+    fortran = np.asfortranarray(np.arange(12.0).reshape(3, 4))
+    for a, dtype in ((frozen, np.int64), (fortran, np.float64), (plain, np.float64)):
+        got = kernel_array(a, dtype)
+        assert got.flags.c_contiguous and got.flags.writeable and got.dtype == dtype
+        np.testing.assert_array_equal(got, a)
+    assert sensor_bundle(frozen).table.flags.writeable
+    world = taxi_world()
+    q0 = np.asfortranarray(np.ones((world.n_states, world.n_actions)))
+    agent = QLearner(world, q_init=q0)
+    assert agent.Q.flags.c_contiguous and not np.shares_memory(agent.Q, q0)
+    np.testing.assert_array_equal(agent.Q, q0)
