@@ -40,6 +40,7 @@ LEARNING = [
 
 ARGS = [
     "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore::RuntimeWarning",
+    "-n", "0",  # in this process, in this order (the default run spreads files over cores)
     # the fast hand-computed tests first, the lookup's (only the learning kernel's lookup
     # lines and advice.py reach it) last: the order only changes how soon a mutant is killed
     *(f"tests/test_identification.py::{t}" for t in IDENTIFICATION),
