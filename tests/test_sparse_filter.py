@@ -578,3 +578,73 @@ def test_a_committed_hypothesis_takes_the_first_of_equal_successors_and_never_a_
     assert ref.follow(0, 0, -1.0) == 1
     ref.w = {0: 1.0, 1: 0.0}
     assert ref.follow(0, 0, -1.0) == -1
+
+
+def test_the_option_checks_hold_at_their_boundaries():
+    """Each check of the sparse filter's options refuses its boundary and accepts just inside
+    it (the mutation check's survivors: a `<` read as `<=` passes every value but the
+    boundary)."""
+    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    q = np.zeros((2, 1))
+    with pytest.raises(InputError, match="kappa = 1"):
+        ident.localisation(model, q, kappa=1.5, sparse=True)
+    with pytest.raises(InputError, match="eps < expand"):
+        ident.localisation(model, q, sparse=True, eps=0.5, expand=0.5)
+    with pytest.raises(InputError, match="expand < 1"):
+        ident.localisation(model, q, sparse=True, expand=1.0)
+    # a pruning share equal to expand (1.0 times 1 / 2 = 0.5) is refused
+    with pytest.raises(InputError, match="must lie below expand"):
+        ident.localisation(model, q, sparse=True, prune=1.0, expand=0.5)
+    # rewards 1e-9 apart (below twice the tolerance) are refused, 64 distinct ones accepted
+    with pytest.raises(InputError, match=r"more than 2e-09 apart"):
+        ident.localisation(_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 1e-9]), q, sparse=True)
+    most = _model(1, 1, [0] * 64, [0] * 64, [0] * 64, [float(k) for k in range(64)])
+    assert ident.localisation(most, np.zeros((1, 1)), sparse=True).sparse
+    # the start-state prior needs start counts that sum to more than 0; one start is enough
+    with pytest.raises(InputError, match="needs the source.s start counts"):
+        ident.localisation(replace(model, starts=np.zeros(2)), q, sparse=True, commit=True,
+                           start=True)
+    one = ident.localisation(replace(model, starts=np.array([0.0, 1.0])), q, sparse=True,
+                             commit=True, start=True)
+    assert one.start_prior.tolist() == [0.0, 1.0]
+    # the uniform share of a prior on one state is 1, and of an empty prior taken as 1
+    assert ident.Identification(prior=np.array([0.0, 1.0, 0.0]), sp_prune=0.3
+                                ).pruning_share() == 0.3
+    assert ident.Identification(prior=np.zeros(3), sp_prune=0.3).pruning_share() == 0.3
+
+
+def test_the_start_counts_are_checked():
+    """``SourceModel.from_outcome_counts`` takes one non-negative start count per source id."""
+    from fconcepts.worlds.taxi import taxi_world
+
+    world = taxi_world()
+    ids = np.arange(world.n_states)
+    counts = world.prob * 10.0
+    ok = ident.SourceModel.from_outcome_counts(world, ids, counts, starts=np.ones(world.n_states))
+    assert ok.starts.sum() == world.n_states
+    for bad in (np.ones(world.n_states - 1), np.r_[-1.0, np.ones(world.n_states - 1)]):
+        with pytest.raises(InputError, match="one non-negative count per source id"):
+            ident.SourceModel.from_outcome_counts(world, ids, counts, starts=bad)
+
+
+def test_carry_resume_and_start_by_hand_with_two_actions_and_one_start():
+    """Two actions, and outcomes listed most probable first. From state 0 action 0 leads to 1;
+    action 1 to 0 (3 tries) or 2 (1 try): carried with action 1 the hypothesis goes to 0, the
+    more probable, though a later outcome differs from it. Resuming on hypothesis 0 (a valid
+    state, not "none") puts ``1 - eps`` on it. With one start state (state 1 counted as the
+    source's only start) an episode's belief is ``1 - eps`` on it and ``eps`` in the floor."""
+    model = _model(3, 2, [0, 0, 0, 1, 2], [0, 1, 1, 0, 1], [1, 0, 2, 2, 0],
+                   [-1.0, -1.0, -1.0, -1.0, -1.0], [1, 3, 1, 1, 1])
+    model = replace(model, starts=np.array([0.0, 4.0, 0.0]))
+    loc = ident.localisation(model, np.zeros((3, 2)), eps=0.2, c0=2.0, sparse=True,
+                             commit=True, lazy=True, start=True)
+    ib, state, sb, sm = _filter(loc, 2)
+    assert sparse_carry(0, 0, -1.0, 2, sm) == 1
+    assert sparse_carry(0, 1, -1.0, 2, sm) == 0
+    assert sparse_carry(2, 1, -1.0, 2, sm) == 0
+    sparse_resume(0, 0, sb, sm)
+    assert _listed(sb) == pytest.approx({0: 0.8}) and sb.lam[0] == pytest.approx(0.2)
+    sparse_start(1, sb, sm)
+    assert _listed(sb) == pytest.approx({1: 0.8}) and sb.lam[0] == pytest.approx(0.2)
+    ref = SparseFilter(loc, loc.start_state(2, 2), Counter())  # the reference, alike
+    assert [ref.carry(0, a, -1.0) for a in (0, 1)] == [1, 0]
