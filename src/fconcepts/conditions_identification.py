@@ -73,18 +73,18 @@ def _reward_signature(ctx, seed, handover="off"):
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
                   gate=0.0, true_state=False, sparse=False, commit=False, start=False,
-                  truth="source", lazy=False, tight=False):
-    key = (f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}-{truth}"
-           f"{'-lazy' if lazy else ''}{'-tight' if tight else ''}")
+                  truth="source", lazy=False, prune=None):
     pr = ctx.params
+    prune = pr.localisation_prune if prune is None else prune  # the sparse filter's share
+    key = (f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}-{truth}"
+           f"{'-lazy' if lazy else ''}-{prune}")
 
     def make():
         loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
                                  c0=pr.commit_c0 if commit else pr.localisation_c0,
                                  kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
-                                 prune=pr.tight_prune if tight else pr.localisation_prune,
-                                 expand=pr.localisation_expand,
+                                 prune=prune, expand=pr.localisation_expand,
                                  commit=commit, start=start, lazy=lazy)
         if not true_state:
             return loc
@@ -163,7 +163,7 @@ IDENTIFICATION = (
               "prunes a tracked state below `tight_prune` (0.3) of the uniform share instead "
               "of a tenth", False,
               lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              start=True, tight=True)),
+                                              start=True, prune=ctx.params.tight_prune)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),

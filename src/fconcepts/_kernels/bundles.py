@@ -267,8 +267,9 @@ def kernel_array(a, dtype) -> np.ndarray:
     """``a`` as the kernels are given arrays: of ``dtype``, C-contiguous and writable (a copy
     only where it is not). Numba types a read-only or a Fortran-ordered array apart from a
     plain one and compiles the whole kernel again for it (about 20 s for
-    :func:`~fconcepts._kernels.learning.run_episodes`), so every caller passes the one kind
-    its cache holds. The values are the same."""
+    :func:`~fconcepts._kernels.learning.run_episodes`). The sensor's and the identification's
+    arrays, which some callers hold read-only (a percept, oracle-state's truth), go through
+    here; the values are the same."""
     return np.require(a, dtype, ("C_CONTIGUOUS", "WRITEABLE"))
 
 
