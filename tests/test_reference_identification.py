@@ -212,6 +212,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "localisation-commit-start": {"committed", "start-prior"},
     "localisation-commit-lazy": {"committed", "start-prior", "rested", "resumed"},
     "localisation-commit-tight": {"committed", "start-prior"},
+    "localisation-commit-smooth": {"committed", "start-prior", "smoothed"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

@@ -134,6 +134,7 @@ class Identification:
     commit: bool = False  # sparse filter: advise with a committed hypothesis
     start_prior: np.ndarray | None = None  # sparse filter: (X,) where episodes start
     lazy: bool = False  # committed hypotheses: the filter rests where the advice has ended
+    smooth: bool = False  # sparse filter: smoothing of the soft counts at an episode's end
 
     def pruning_share(self) -> float:
         """The sparse filter's pruning share: ``sp_prune`` times the uniform share, 1 / the
@@ -179,7 +180,7 @@ class Identification:
         return (True, self.pruning_share(), float(self.sp_expand),
                 np.ascontiguousarray(floor_like), np.ascontiguousarray(self.prior @ self.src_q),
                 prior_best, np.cumsum(self.prior), np.flatnonzero(self.prior > 0.0),
-                bool(self.commit), *self._start_arrays(), bool(self.lazy))
+                bool(self.commit), *self._start_arrays(), bool(self.lazy), bool(self.smooth))
 
     def _start_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """The start-state prior's support and weights (empty: an episode starts from the
@@ -223,7 +224,7 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                  prior: np.ndarray | None = None, gate: float = 0.0, sparse: bool = False,
                  prune: float = 0.1, expand: float = 0.5,
                  commit: bool = False, start: bool = False,
-                 lazy: bool = False) -> Identification:
+                 lazy: bool = False, smooth: bool = False) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
@@ -247,10 +248,15 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     instead of the prior: the start-state prior. ``lazy`` (committed hypotheses only): the
     filter rests while the target is in an id whose advice has ended, the hypothesis carried
     by the source's model alone, and resumes from it at the next id still advised (the
-    resting filter)."""
+    resting filter). ``smooth`` (sparse filter only): at an episode's end a backward pass
+    corrects the soft counts its steps recorded to the smoothed posterior
+    (:mod:`fconcepts._kernels.smoothing`), so that what a later step reveals reaches the
+    ids visited before it."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
     require(sparse or not commit, "committed hypotheses need the sparse filter (sparse=True)")
     require(sparse or not start, "the start-state prior needs the sparse filter (sparse=True)")
+    require(sparse or not smooth, "smoothing (smooth=True) needs the sparse filter "
+            "(sparse=True)")
     require(commit or not lazy, "the resting filter (lazy=True) needs committed hypotheses "
             "(commit=True)")
     require(not start or (model.starts is not None and model.starts.sum() > 0),
@@ -284,6 +290,7 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                          model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
                          gate=float(gate), sparse=bool(sparse), sp_prune=float(prune),
                          sp_expand=float(expand), commit=bool(commit), lazy=bool(lazy),
+                         smooth=bool(smooth),
                          start_prior=model.starts / model.starts.sum() if start else None)
     # the pruning share below the expansion's
     require(not sparse or loc.pruning_share() < expand,

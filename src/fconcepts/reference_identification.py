@@ -461,6 +461,8 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
                 cut = False
                 break
             s_w, s = s2_w, s2
+        if adv.sf is not None and adv.sf.smooth:
+            adv.sf.finish(not cut and not adv.resting, a, r)
         if cfg.tau_unit != "step":
             counter += 1
         per_episode.append((ret, steps, cut, advised, good))

@@ -51,6 +51,12 @@ class SparseFilter:
         self.state, self.events = state, events
         self.w: dict[int, float] = {}
         self.lam = 0.0
+        # smoothing: the source's whole model (for an episode's end) and the episode's trail,
+        # one (id, action, reward class or -1, [(x, w, e), ...]) per filtered step
+        self.smooth = bool(bundle.smooth)
+        self.mod = (bundle.mod_off, bundle.mod_p, bundle.mod_next, bundle.mod_r)
+        self.e: dict[int, float] = {}
+        self.trail: list[tuple[int, int, int, list[tuple[int, float, float]]]] = []
 
     # -- the filter -------------------------------------------------------------------------
 
@@ -70,6 +76,7 @@ class SparseFilter:
         else:
             self.w, self.lam = {}, 1.0
         self._emit(s)
+        self._push(s, -1, -1)
 
     def step(self, a: int, r: float, s2: int) -> None:
         """After action ``a``, reward ``r`` and the non-final next id ``s2``."""
@@ -93,7 +100,9 @@ class SparseFilter:
         else:
             self.events["prior-fallback"] += 1
             self.w, self.lam = {}, 1.0
+            c = -1
         self._emit(s2)
+        self._push(s2, a, c)
 
     def resume(self, h: int, s: int) -> None:
         """The resting filter's resumption at id ``s``: ``1 - eps`` on the carried hypothesis
@@ -101,6 +110,7 @@ class SparseFilter:
         self.events["resumed"] += 1
         self.w, self.lam = ({h: 1.0 - self.eps}, self.eps) if h >= 0 else ({}, 1.0)
         self._emit(s)
+        self._push(s, -1, -1)
 
     def _emit(self, s: int) -> None:
         """Emission of ``s``, normalisation, expansion, pruning, and the counts of ``s``."""
@@ -144,13 +154,79 @@ class SparseFilter:
             else:
                 kept[x] = v
         self.w, self.lam = kept, lam
+        self.e = {}
         for x, v in self.w.items():
-            c = float(st.belief[s, x]) + v
+            cnt = float(st.belief[s, x])
+            if self.smooth:  # the emission factor of s on x, for the backward pass
+                self.e[x] = (base + cnt / (c0 * prior[x])
+                             if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0) else 1.0)
+            c = cnt + v
             st.belief[s, x] = c
             if c > st.smax[s]:
                 st.smax[s] = c
         st.belief_floor[s] = f + lam
         st.belief_tot[s] += 1.0
+
+    # -- smoothing (fconcepts._kernels.smoothing) -------------------------------------------
+
+    def _push(self, s: int, a: int, c: int) -> None:
+        """With smoothing, the step just filtered joins the episode's trail."""
+        if self.smooth:
+            self.trail.append((s, a, c, [(x, v, self.e[x]) for x, v in self.w.items()]))
+
+    def finish(self, done: bool, a: int, r: float) -> None:
+        """At an episode's end (``done``: ended by action ``a`` with reward ``r`` from the
+        trail's last step): the backward pass and the corrections of the soft counts."""
+        st, X, m = self.state, len(self.prior), self.m
+        beta_next: list[float] = []
+        for t in reversed(range(len(self.trail))):
+            s, _, _, ent = self.trail[t]
+            beta: list[float] = []
+            chained = False
+            if len(ent) == 1:  # one tracked state: its smoothed mass is its filtered one
+                beta_next = [1.0]
+                continue
+            if t == len(self.trail) - 1 and done:
+                off, p, nxt, rew = self.mod
+                for x, _, _ in ent:
+                    row = x * m + a
+                    beta.append(sum((float(p[o]) for o in range(int(off[row]), int(off[row + 1]))
+                                     if nxt[o] < 0 and abs(float(rew[o]) - r) <= REWARD_TOL),
+                                    0.0))
+                if any(b > 0.0 for b in beta):
+                    num = den = 0.0
+                    for (_, w, _), b in zip(ent, beta, strict=True):
+                        num += w
+                        den += w * b
+                    chained = den > 0.0
+                    if chained:
+                        beta = [b * (num / den) for b in beta]
+            elif t < len(self.trail) - 1 and self.trail[t + 1][2] >= 0:
+                _, a1, c1, ent1 = self.trail[t + 1]
+                g = {x: e * b for (x, _, e), b in zip(ent1, beta_next, strict=True)}
+                num = den = 0.0
+                for x, w, _ in ent:
+                    row = (c1 * m + a1) * X + x
+                    v = 0.0
+                    for o in range(self.cls_off[row], self.cls_off[row + 1]):
+                        v += self.cls_p[o] * g.get(self.cls_next[o], 0.0)
+                    beta.append(v)
+                    num += w
+                    den += w * v
+                if den > 0.0 and math.isfinite(den):
+                    chained = True
+                    beta = [b * (num / den) for b in beta]
+            if not chained:  # the chain starts again here: no correction at t
+                beta_next = [1.0] * len(ent)
+                continue
+            self.events["smoothed"] += 1
+            for (x, w, _), b in zip(ent, beta, strict=True):
+                c = max(float(st.belief[s, x]) + (w * b - w), 0.0)
+                st.belief[s, x] = c
+                if c > st.smax[s]:
+                    st.smax[s] = c
+            beta_next = beta
+        self.trail = []
 
     # -- what the advice reads --------------------------------------------------------------
 

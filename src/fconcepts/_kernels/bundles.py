@@ -193,6 +193,10 @@ class IdentInputs(NamedTuple):
     # the resting filter (committed hypotheses only): the filter rests while the target is in
     # an id whose advice has ended, the hypothesis carried by the model alone
     lazy: bool = False
+    # smoothing (sparse filter only): at an episode's end, a backward pass over its filtered
+    # steps corrects the soft counts they recorded to the smoothed posterior
+    # (fconcepts._kernels.smoothing)
+    smooth: bool = False
 
 
 class IdentState(NamedTuple):
@@ -211,7 +215,8 @@ class IdentState(NamedTuple):
 class SparseBelief(NamedTuple):
     """The sparse filter's belief (:mod:`fconcepts._kernels.sparse_filter`): tracked source
     states ``x[:n[0]]`` with masses ``w``, ``mark[x]`` their place in the list (-1: not on
-    it), the floor's mass ``lam[0]``; ``nx, nw, nmark`` the same for a prediction."""
+    it), the floor's mass ``lam[0]``; ``nx, nw, nmark`` the same for a prediction; with
+    smoothing, ``e[i]`` the emission factor of the last recorded id on tracked state ``i``."""
 
     x: np.ndarray  # (X,) int64
     w: np.ndarray  # (X,)
@@ -221,9 +226,30 @@ class SparseBelief(NamedTuple):
     nmark: np.ndarray  # (X,) int64
     n: np.ndarray  # (1,) int64
     lam: np.ndarray  # (1,)
+    e: np.ndarray  # (X,) with smoothing (empty without)
 
 
-_NO_SB = SparseBelief(_I0, _E1, _I0, _I0, _E1, _I0, np.zeros(1, np.int64), np.zeros(1))
+_NO_SB = SparseBelief(_I0, _E1, _I0, _I0, _E1, _I0, np.zeros(1, np.int64), np.zeros(1), _E1)
+
+
+class Trail(NamedTuple):
+    """One episode's filtered steps, for smoothing (:mod:`fconcepts._kernels.smoothing`):
+    step ``t`` recorded id ``s[t]`` on the tracked states ``x[off[t]:off[t + 1]]`` with masses
+    ``w`` and emission factors ``e``, reached by action ``a[t]`` with reward class ``c[t]``
+    (-1: the episode's start, a resumption or the prior's fall-back, where the chain breaks);
+    ``b`` the backward messages, ``g`` dense scratch over the source's states (zero between
+    uses), ``n = (steps, entries)``."""
+
+    s: np.ndarray  # (T,) int64
+    a: np.ndarray  # (T,) int64
+    c: np.ndarray  # (T,) int64
+    off: np.ndarray  # (T + 1,) int64
+    x: np.ndarray  # (K,) int64
+    w: np.ndarray  # (K,)
+    e: np.ndarray  # (K,)
+    b: np.ndarray  # (K,)
+    g: np.ndarray  # (X,)
+    n: np.ndarray  # (2,) int64
 
 
 class Reuse(NamedTuple):
@@ -278,7 +304,7 @@ def sparse_belief(n_x: int) -> SparseBelief:
     own)."""
     i, f = np.full(n_x, -1, np.int64), np.zeros(n_x)
     return SparseBelief(i.copy(), f.copy(), i.copy(), i.copy(), f.copy(), i.copy(),
-                        np.zeros(1, np.int64), np.zeros(1))
+                        np.zeros(1, np.int64), np.zeros(1), f.copy())
 
 
 def no_advice(n_actions: int) -> Advice:

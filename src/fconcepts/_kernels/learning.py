@@ -33,6 +33,13 @@ from fconcepts._kernels.identification import (
     point_belief,
 )
 from fconcepts._kernels.rng import uniform
+from fconcepts._kernels.smoothing import (
+    trail_full,
+    trail_new,
+    trail_push,
+    trail_room,
+    trail_smooth,
+)
 from fconcepts._kernels.sparse_filter import (
     sparse_carry,
     sparse_commit_values,
@@ -184,9 +191,11 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
     n_x = ident.prior.shape[0]
     sparse = localise and ident.sparse and not oracle  # the sparse filter (issue 14)
     n_sb = n_x if sparse else 0
+    smooth = sparse and ident.smooth  # smoothing at each episode's end
     sb = SparseBelief(np.full(n_sb, -1, np.int64), np.zeros(n_sb), np.full(n_sb, -1, np.int64),
                       np.full(n_sb, -1, np.int64), np.zeros(n_sb), np.full(n_sb, -1, np.int64),
-                      np.zeros(1, np.int64), np.zeros(1))
+                      np.zeros(1, np.int64), np.zeros(1), np.zeros(n_sb if smooth else 0))
+    trail = trail_new(params.max_steps, n_x, smooth)
     sm = sparse_model(ident, state)
     commit = sparse and ident.commit
     h = -1  # the committed hypothesis (a source state)
@@ -214,6 +223,10 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 point_belief(filt, truth[s_w])
             elif sparse:
                 sparse_start(s, sb, sm)
+                if smooth:
+                    if trail_full(trail, n_x):
+                        trail = trail_room(trail, n_x)
+                    trail_push(trail, sb, s, -1, -1)
                 resting = False
                 if commit:
                     h = sparse_pick(sb, ident, uniform(rng_state))
@@ -323,10 +336,15 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                         h = sparse_carry(h, a, r, m, sm)
                         sparse_resume(h, s2, sb, sm)
                         resting = False
+                        c_r = -1  # the chain breaks (smoothing)
                     else:
-                        sparse_step(a, r, s2, m, sb, sm)
+                        c_r = sparse_step(a, r, s2, m, sb, sm)
                         if commit:
                             h = sparse_follow(h, a, r, m, sb, sm)
+                    if smooth:
+                        if trail_full(trail, n_x):
+                            trail = trail_room(trail, n_x)
+                        trail_push(trail, sb, s2, a, c_r)
                     if commit and (h < 0 or sb.mark[h] < 0):  # ruled out: draw again
                         h = sparse_pick(sb, ident, uniform(rng_state))
                 else:
@@ -341,6 +359,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                 break
             s_w = s2_w
             s = s2
+        if smooth:
+            trail_smooth(trail, m, sm, ident, not cut and not resting, a, r)
         if not params.tau_by_steps:
             counter += 1
         total_steps += steps

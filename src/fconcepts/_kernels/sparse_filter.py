@@ -73,6 +73,7 @@ class SparseModel(NamedTuple):
     expand: float
     start_sup: np.ndarray
     start_p: np.ndarray
+    smooth: bool
 
 
 @nb.njit(cache=True)
@@ -82,7 +83,7 @@ def sparse_model(ident, state):
     return SparseModel(ident.rew, ident.cls_off, ident.cls_next, ident.cls_p, ident.floor_like,
                        ident.prior, ident.prior_sup, state.belief, state.belief_floor,
                        state.belief_tot, state.smax, ident.eps, ident.c0, ident.sp_prune,
-                       ident.sp_expand, ident.start_sup, ident.start_p)
+                       ident.sp_expand, ident.start_sup, ident.start_p, ident.smooth)
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -166,7 +167,11 @@ def _emit_and_record(s, sb, sm):
     sb.lam[0] = lam
     for i in range(keep):
         x = sb.x[i]
-        c = belief[s, x] + sb.w[i]
+        cnt = belief[s, x]
+        if sm.smooth:  # the emission factor of s on x, for the backward pass
+            sb.e[i] = (base + cnt / (c0 * prior[x]) if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0)
+                       else 1.0)
+        c = cnt + sb.w[i]
         belief[s, x] = c
         if c > smax[s]:
             smax[s] = c
@@ -204,7 +209,8 @@ def sparse_start(s, sb, sm):
 @nb.njit(cache=True, _nrt=False)
 def sparse_step(a, r, s2, m, sb, sm):
     """One step of the sparse filter, in place: action ``a`` (of ``m``), reward ``r``, next
-    (non-final) id ``s2``."""
+    (non-final) id ``s2``. Returns the reward's class, -1 when no source state predicts it
+    (the belief fell back to the prior)."""
     c = _reward_class(sm.rew, r)
     n = sb.n[0]
     nn = 0
@@ -248,7 +254,9 @@ def sparse_step(a, r, s2, m, sb, sm):
     else:  # no source state predicts r: the prior
         sparse_clear(sb)
         sb.lam[0] = 1.0
+        c = -1
     _emit_and_record(s2, sb, sm)
+    return c
 
 
 @nb.njit(cache=True, _nrt=False)
