@@ -252,6 +252,29 @@ def test_the_tight_filter_is_commit_start_with_its_own_pruning_share(grid):
                                   own["localisation-commit-tight/returns"])
 
 
+def test_smoothing_changes_only_what_later_episodes_read(grid):
+    """localisation-commit-smooth is localisation-commit-tight whose counts are smoothed at
+    each episode's end: the first episode, which reads no smoothed count, is tight's step for
+    step (returns, lengths, advised steps), and the run then goes its own way."""
+    from dataclasses import replace
+
+    from fconcepts.conditions_base import ConditionParams
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+    names = ("localisation-commit-tight", "localisation-commit-smooth")
+    c = cfg.with_(conditions=names, condition_params=ConditionParams())
+    res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
+    tight, smooth = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
+                     for n in names)
+    assert smooth.smooth and not tight.smooth
+    assert smooth.pruning_share() == tight.pruning_share()
+    for f in ("returns", "lengths", "advised"):
+        a, b = res[f"localisation-commit-tight/{f}"], res[f"localisation-commit-smooth/{f}"]
+        assert a[0] == b[0], f
+        assert not np.array_equal(a, b), f
+
+
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
     """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
     report says what it stands for and on what it was chosen (SPEC 10)."""

@@ -212,8 +212,10 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: 0.947 and 0.709: the alias stays.) With the pruning share swept (200 development runs of
 #: each case), localisation-commit-tight (localisation-commit-start pruning at 0.3 of the
 #: uniform share, not 0.1) gives 0.947 and 0.740 (mean 0.844) against 0.947 and 0.709
-#: (0.828), and is now the alias.
-MAPPING_FREE = "localisation-commit-tight"
+#: (0.828), and was the alias. Smoothing its soft counts at each episode's end,
+#: localisation-commit-smooth gives 0.948 and 0.767 (mean 0.857) on the same runs, and is now
+#: the alias (its taxi final performance is worse: -6.2 against -1.7).
+MAPPING_FREE = "localisation-commit-smooth"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
     "(chosen on development seed 0, docs/identification.md)", False,
@@ -230,9 +232,9 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
     "commit_c0": (
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
          "localisation-commit-start", "localisation-commit-lazy", "localisation-commit-tight",
-         "mapping-free"),
+         "localisation-commit-smooth", "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
-    "tight_prune": (("localisation-commit-tight", "mapping-free"),
+    "tight_prune": (("localisation-commit-tight", "localisation-commit-smooth", "mapping-free"),
                     "development root seed 0 (200 runs of each case) among 0.1, 0.2, 0.3, 0.5, "
                     "0.7 and 1"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),

@@ -55,7 +55,7 @@ class ConditionParams:
         localisation-commit: the emission's pseudo-count (chosen on development root seed 0
         among 300, 1000, 3000, 1e4, 1e5 and 1e6; docs/identification.md, round 3).
     tight_prune : float
-        localisation-commit-tight: its sparse filter's pruning share, in place of
+        localisation-commit-tight and -smooth: their sparse filter's pruning share, in place of
         ``localisation_prune`` (times the uniform share; chosen on development root seed 0
         among 0.1, 0.2, 0.3, 0.5, 0.7 and 1; docs/identification.md, round 3).
     short_advice : int
