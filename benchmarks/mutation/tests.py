@@ -7,7 +7,8 @@ values of the identification (``tests/test_identification.py``) and of the trans
 (``tests/test_learning.py``) that need no case study's source; the mutation-killing tests of
 ``tests/test_transfer_units.py``; the paper's lookup against the plain loop
 (``tests/test_lookup.py``); the sparse filter's hand-worked and property tests
-(``tests/test_sparse_filter.py``, issue 14). The first failure ends the run (``-x``): a
+(``tests/test_sparse_filter.py``, issue 14) and of its smoothing (``tests/test_smoothing.py``).
+The first failure ends the run (``-x``): a
 killed mutant.
 """
 
@@ -45,7 +46,8 @@ ARGS = [
     # lines and advice.py reach it) last: the order only changes how soon a mutant is killed
     *(f"tests/test_identification.py::{t}" for t in IDENTIFICATION),
     *(f"tests/test_learning.py::{t}" for t in LEARNING),
-    "tests/test_sparse_filter.py", "tests/test_reference_identification.py",
+    "tests/test_sparse_filter.py", "tests/test_smoothing.py",
+    "tests/test_reference_identification.py",
     "tests/test_transfer_units.py", "tests/test_lookup.py",
     "-k", "small or not (gridworld or taxi)",
 ]

@@ -141,8 +141,9 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
         ``src_q`` (``sample``: the values of one source state drawn from it; ``gate``: only
         when the posterior is that confident of one greedy action; ``commit``: the values of a
         committed hypothesis; ``lazy``, with it: the filter rests while the target is in an
-        id whose advice has ended). Per-level counters are
-        indexed by ``H - M`` (at least 1) for these modes.
+        id whose advice has ended; ``smooth``: at each episode's end the soft counts its
+        filtered steps recorded are smoothed, :mod:`fconcepts._kernels.smoothing`).
+        Per-level counters are indexed by ``H - M`` (at least 1) for these modes.
     state : IdentState
         The target's identification state of this run (reward sums; the localisation
         filter's soft counts), updated in place.
