@@ -180,6 +180,10 @@ EXTRAS = {
     "localisation-commit-lazy first visits, c0 3": (lambda c: _run(TransferPolicy(
         c.hierarchy, identification=_loc(c, sparse=True, commit=True, lazy=True, c0=3.0),
         advise_visits=1)), {"committed", "rested", "redrawn"}),
+    "localisation-commit-lazy smoothed, first visits": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, commit=True, lazy=True, smooth=True,
+                                         c0=3.0), advise_visits=1)),
+        {"committed", "rested", "smoothed"}),
     "hierarchy fade seed": (lambda c: _run(TransferPolicy(c.hierarchy, fade=True,
                                                           handover="seed")),
                             {"fade-declined", "handover"}),
@@ -266,6 +270,37 @@ def test_kernel_equals_reference_bit_for_bit(context, variant):
         required = required | {"advised"}
     missing = {e for e in required if not ref.events[e]}
     assert not missing, f"{variant}: the run never took {missing} ({dict(ref.events)})"
+
+
+@pytest.mark.parametrize("lazy", [False, True])
+def test_smoothing_where_a_cut_episodes_last_reward_could_end_one(lazy):
+    """A world whose episodes end with the reward of its other steps (-1), cut after 10
+    steps: the end's message is for episodes that ended, not for cut ones whose last reward
+    an ending could also give; with the resting filter, not where the filter rested. The
+    kernel equals the reference bit for bit, and the run smoothed, cut and (resting) rested."""
+    rng = np.random.default_rng(4)
+    S, m = 8, 2
+    te = rng.random((S, m)) < 0.12
+    world = FiniteWorld.from_deterministic(rng.integers(0, S, (S, m)), np.full((S, m), -1.0),
+                                           te, np.full(S, 1.0 / S), noise=0.2)
+    src = learn(world, 40, config=LearnerConfig(max_steps=30), seed=1, record_outcomes=True)
+    model = ident.SourceModel.from_outcome_counts(world, np.arange(S), src.outcome_counts,
+                                                  starts=src.start_counts)
+    hierarchy = Hierarchy.build(points_from_qtable(src.Q, src.U, src.C), (0.05, 0.3, 2.0))
+    ctx = CaseContext(world, hierarchy, src.Q, src.U, np.arange(S), rng.permutation(S),
+                      source_model=model, params=ConditionParams(), gamma=0.9)
+    loc = ident.localisation(model, src.Q, c0=3.0, sparse=True, commit=True, lazy=lazy,
+                             smooth=True)
+    context = SimpleNamespace(ctx=ctx, learner=LearnerConfig(max_steps=10),
+                              optimal=optimal_actions(world, 0.9),
+                              seed=np.random.SeedSequence(5), episodes=30)
+    setup = _run(TransferPolicy(hierarchy, identification=loc, advise_visits=3 if lazy else 5))
+    agent, res, ref, tables, state = run_both(context, setup)
+    assert_bit_for_bit(agent, res, ref, tables, state)
+    assert res.cut.any() and not res.cut.all()
+    missing = {e for e in {"smoothed", *(("rested", "resumed") if lazy else ())}
+               if not ref.events[e]}
+    assert not missing, dict(ref.events)
 
 
 @pytest.mark.parametrize("variant", ["localisation", "model-matching", "posterior-sampling"])

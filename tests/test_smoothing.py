@@ -44,29 +44,39 @@ def _run(loc, n_ids, episode, done, a_end, r_end):
     """The kernel's filter along ``episode`` (the first id, then ``(a, r, id)`` steps), its
     trail pushed as the learner pushes it, then smoothed; the reference alike. Returns both
     run states, the counts recorded before smoothing and the reference's events."""
+    state, ref, counts = _episodes(loc, n_ids, [(episode, done, a_end, r_end)])
+    return state, ref.state, counts[0][0], ref.events
+
+
+def _episodes(loc, n_ids, episodes):
+    """:func:`_run` over several episodes (``(episode, done, a_end, r_end)`` each) in one
+    trail, as the learner reuses it; the counts before and after each episode's smoothing."""
     m = loc.model.n_actions
     ib = loc.kernel_bundle(m)
     state = loc.start_state(n_ids, m)
     sb = kb.sparse_belief(loc.n_source_states)
     sm = sparse_model(ib, state)
-    tr = trail_new(len(episode) + 1, loc.n_source_states, True)
+    tr = trail_new(max(len(e) for e, *_ in episodes) + 1, loc.n_source_states, True)
     ref = SparseFilter(loc, loc.start_state(n_ids, m), Counter())
-    s0, steps = episode[0], episode[1:]
-    sparse_start(s0, sb, sm)
-    trail_push(tr, sb, s0, -1, -1)
-    ref.start(s0)
-    for a, r, s in steps:
-        c = sparse_step(a, r, s, m, sb, sm)
-        if trail_full(tr, loc.n_source_states):
-            tr = trail_room(tr, loc.n_source_states)
-        trail_push(tr, sb, s, a, c)
-        ref.step(a, r, s)
-    before = state.belief.copy()
-    trail_smooth(tr, m, sm, ib, done, a_end, r_end)
-    ref.finish(done, a_end, r_end)
-    assert tr.n[0] == 0 and tr.n[1] == 0 and not ref.trail  # emptied
-    assert np.all(tr.g == 0.0)  # its scratch left zero
-    return state, ref.state, before, ref.events
+    counts = []
+    for episode, done, a_end, r_end in episodes:
+        s0, steps = episode[0], episode[1:]
+        sparse_start(s0, sb, sm)
+        trail_push(tr, sb, s0, -1, -1)
+        ref.start(s0)
+        for a, r, s in steps:
+            c = sparse_step(a, r, s, m, sb, sm)
+            if trail_full(tr, loc.n_source_states):
+                tr = trail_room(tr, loc.n_source_states)
+            trail_push(tr, sb, s, a, c)
+            ref.step(a, r, s)
+        before = state.belief.copy()
+        trail_smooth(tr, m, sm, ib, done, a_end, r_end)
+        ref.finish(done, a_end, r_end)
+        counts.append((before, state.belief.copy()))
+        assert tr.n[0] == 0 and tr.n[1] == 0 and not ref.trail  # emptied
+        assert np.all(tr.g == 0.0)  # its scratch left zero
+    return state, ref, counts
 
 
 def test_an_episodes_end_reaches_its_start_by_hand():
@@ -146,29 +156,33 @@ def models(draw):
 
 
 @settings(max_examples=60, deadline=None)
-@given(models(), st.integers(0, 2**32 - 1), st.floats(0.0, 0.45), st.booleans())
-def test_smoothing_keeps_each_steps_mass_and_equals_the_reference(model, seed, prune, done):
-    """Along a random episode of random ids: the corrections move counts among each step's
-    tracked states only (each id's tracked total stays, up to rounding), no count is
-    negative, ``smax`` stays at or above every id's largest count, the floor's counts and the
-    visits are untouched, and the kernel equals the reference bit for bit (the trail grown
-    from its smallest room on the way)."""
+@given(models(), st.integers(0, 2**32 - 1), st.floats(0.0, 0.45))
+def test_smoothing_keeps_each_steps_mass_and_equals_the_reference(model, seed, prune):
+    """Along random episodes of random ids, in one trail (a longer one first, so that a
+    shorter one after it finds its messages and steps in the trail's room): the corrections
+    move counts among each step's tracked states only (each id's tracked total stays, up to
+    rounding), no count is negative, ``smax`` stays at or above every id's largest count, and
+    the kernel equals the reference bit for bit (the trail grown on the way)."""
     rng = np.random.default_rng(seed)
     X, m = model.n_states, model.n_actions
     loc = ident.localisation(model, rng.normal(size=(X, m)), eps=0.1, c0=float(rng.uniform(
         0.5, 20.0)), sparse=True, prune=prune, expand=0.5, smooth=True)
     n_ids = 4
-    episode = [int(rng.integers(n_ids))]
-    for _ in range(int(rng.integers(0, 30))):
-        episode.append((int(rng.integers(m)), float(rng.choice([-1.0, -5.0, 7.0])),
-                        int(rng.integers(n_ids))))
-    state, ref_state, before, _ = _run(loc, n_ids, episode, done, int(rng.integers(m)),
-                                       float(rng.choice([-1.0, -5.0])))
-    np.testing.assert_allclose(state.belief.sum(axis=1), before.sum(axis=1), rtol=1e-9,
-                               atol=1e-12)
+    episodes = []
+    for length in sorted(rng.integers(0, 30, 3), reverse=True):
+        episode = [int(rng.integers(n_ids))]
+        for _ in range(int(length)):
+            episode.append((int(rng.integers(m)), float(rng.choice([-1.0, -5.0, 7.0])),
+                            int(rng.integers(n_ids))))
+        episodes.append((episode, bool(rng.random() < 0.5), int(rng.integers(m)),
+                         float(rng.choice([-1.0, -5.0]))))
+    state, ref, counts = _episodes(loc, n_ids, episodes)
+    for before, smoothed in counts:
+        np.testing.assert_allclose(smoothed.sum(axis=1), before.sum(axis=1), rtol=1e-9,
+                                   atol=1e-12)
     assert np.all(state.belief >= 0.0)
     assert np.all(state.smax >= state.belief.max(axis=1))
-    for got, want in zip(state, ref_state, strict=True):
+    for got, want in zip(state, ref.state, strict=True):
         np.testing.assert_array_equal(got, want)
 
 
