@@ -29,7 +29,9 @@ def solve(a, b, C, store=None, p=0):
 
 
 def linprog_cost(a, b, C):
-    """The same problem as a linear program (the naive reference)."""
+    """The same problem as a linear program (the naive reference), solved to feasibility
+    tolerances of 1e-10: HiGHS's default 1e-7 takes a reduced cost of 6e-8 for optimal and
+    misses the least cost by 2e-8 (hypothesis found such a case)."""
     n, m = C.shape
     eq = np.zeros((n + m, n * m))
     for i in range(n):
@@ -37,7 +39,8 @@ def linprog_cost(a, b, C):
     for j in range(m):
         eq[n + j, j::m] = 1.0
     return linprog(C.ravel(), A_eq=eq, b_eq=np.concatenate([a, b]), bounds=(0, None),
-                   method="highs").fun
+                   method="highs", options={"primal_feasibility_tolerance": 1e-10,
+                                            "dual_feasibility_tolerance": 1e-10}).fun
 
 
 def test_transport_hand_worked():
