@@ -25,19 +25,13 @@ from fconcepts._kernels.smoothing import (
 from fconcepts._kernels.sparse_filter import sparse_model, sparse_start, sparse_step
 from fconcepts.errors import InputError
 from fconcepts.reference_sparse import SparseFilter
-
-
-def _model(X, m, x, a, x2, r, count=None):
-    n = len(x)
-    return ident.SourceModel.from_log(np.array(x), np.array(a), np.array(x2), np.array(r, float),
-                                      np.ones(n) if count is None else np.array(count, float),
-                                      X, m)
+from small_models import models, source_model
 
 
 def _two_starts():
     """Four states: 0 and 1 move (action 0, reward -1) to 2 and 3, where action 0 ends the
     episode with +10 from 2 and -10 from 3."""
-    return _model(4, 1, [0, 1, 2, 3], [0, 0, 0, 0], [2, 3, -1, -1], [-1.0, -1.0, 10.0, -10.0])
+    return source_model(4, 1, [0, 1, 2, 3], [0, 0, 0, 0], [2, 3, -1, -1], [-1.0, -1.0, 10.0, -10.0])
 
 
 def _run(loc, n_ids, episode, done, a_end, r_end):
@@ -128,7 +122,7 @@ def test_a_single_tracked_state_and_a_broken_chain_keep_their_counts():
     above the floor's eps) and the step from it, also on one state, keep their counts; a
     reward no state gives (the prior's fall-back, then on both states) breaks the chain, and
     the episode cut there, that step keeps its counts too: nothing is smoothed."""
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     model = ident.SourceModel(model.n_states, model.n_actions, model.off, model.p, model.next,
                               model.r, model.visits, starts=np.array([1.0, 0.0]))
     loc = ident.localisation(model, np.zeros((2, 1)), eps=0.01, c0=2.0, sparse=True,
@@ -141,18 +135,6 @@ def test_a_single_tracked_state_and_a_broken_chain_keep_their_counts():
         np.testing.assert_array_equal(got, want)
 
 
-@st.composite
-def models(draw):
-    X = draw(st.integers(2, 6))
-    m = draw(st.integers(1, 3))
-    rows = []
-    for x in range(X):
-        for a in range(m):
-            for _ in range(draw(st.integers(1, 3))):
-                rows.append((x, a, draw(st.integers(-1, X - 1)),
-                             draw(st.sampled_from([-1.0, -5.0])), draw(st.integers(1, 4))))
-    x, a, x2, r, c = (list(v) for v in zip(*rows, strict=True))
-    return _model(X, m, x, a, x2, r, c)
 
 
 @settings(max_examples=60, deadline=None)

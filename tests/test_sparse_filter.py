@@ -30,13 +30,7 @@ from fconcepts._kernels.sparse_filter import (
 )
 from fconcepts.errors import InputError
 from fconcepts.reference_sparse import SparseFilter
-
-
-def _model(X, m, x, a, x2, r, count=None):
-    n = len(x)
-    return ident.SourceModel.from_log(np.array(x), np.array(a), np.array(x2), np.array(r, float),
-                                      np.ones(n) if count is None else np.array(count, float),
-                                      X, m)
+from small_models import models, source_model
 
 
 def _filter(loc, n_ids):
@@ -62,7 +56,7 @@ def _listed(sb):
 def _branching_model():
     """State 0 under action 0 moves to 1 or 2 (reward -1, in that order in the model) or bumps
     (reward -5, back to 0); 1 and 2 stay or bump."""
-    return _model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
+    return source_model(3, 1, [0, 0, 0, 1, 2, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
                   [-1.0, -1.0, -5.0, -1.0, -1.0, -5.0], [1, 1, 2, 1, 1, 1])
 
 
@@ -90,7 +84,7 @@ def test_two_state_chain_by_hand():
     normalised, 0.15 each and a floor of 0.7 > 0.5, so the floor is expanded: w = (0.5, 0.5),
     the dense posterior prior * E with E = 1 + (0.45 + 0.1 * 0.5) / (2 * 0.5) = 1.5 for both.
     """
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     loc = ident.localisation(model, np.array([[10.0], [20.0]]), eps=0.1, c0=2.0, sparse=True,
                              prune=0.1, expand=0.5)
     ib, state, sb, sm = _filter(loc, 2)
@@ -121,18 +115,6 @@ def test_two_state_chain_by_hand():
 
 # -- random small models --------------------------------------------------------------------
 
-@st.composite
-def models(draw):
-    X = draw(st.integers(2, 6))
-    m = draw(st.integers(1, 3))
-    rows = []
-    for x in range(X):
-        for a in range(m):
-            for _ in range(draw(st.integers(1, 3))):
-                rows.append((x, a, draw(st.integers(-1, X - 1)),
-                             draw(st.sampled_from([-1.0, -5.0])), draw(st.integers(1, 4))))
-    x, a, x2, r, c = (list(v) for v in zip(*rows, strict=True))
-    return _model(X, m, x, a, x2, r, c)
 
 
 def _random_counts(rng, state, X, n_ids):
@@ -242,7 +224,7 @@ def test_a_pinned_state_is_tracked_alone():
     pinning evidence for c0 = 10, not for the default c0 = 1000, where the belief stays
     broad as the dense filter's does)."""
     X = 50
-    model = _model(X, 1, list(range(X)), [0] * X, [(x + 1) % X for x in range(X)], [-1.0] * X)
+    model = source_model(X, 1, list(range(X)), [0] * X, [(x + 1) % X for x in range(X)], [-1.0] * X)
     loc = ident.localisation(model, np.arange(X, dtype=float)[:, None], c0=10.0, sparse=True)
     ib, state, sb, sm = _filter(loc, X)
     for x in range(X):  # id x has been seen 200 times in state x
@@ -298,7 +280,7 @@ def test_the_resting_filter_carries_and_resumes_by_hand():
     Resuming at id 0 (no counts yet) from the carried 2: ``1 - eps = 0.8`` on it and the
     floor ``eps = 0.2``, unchanged by an emission without counts; its soft counts 0.8, floor
     0.2, one visit. Resuming from -1 is the prior, expanded onto its three states."""
-    model = _model(3, 1, [0, 0, 0, 1, 1, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
+    model = source_model(3, 1, [0, 0, 0, 1, 1, 2], [0] * 6, [1, 2, 0, 1, 2, 2],
                    [-1.0, -1.0, -5.0, -1.0, -1.0, -1.0], [1, 3, 2, 1, 1, 1])
     loc = ident.localisation(model, np.array([[1.0], [2.0], [3.0]]), eps=0.2, c0=2.0,
                              sparse=True, commit=True, lazy=True)
@@ -333,7 +315,7 @@ def test_the_draw_at_the_edges():
     tracked state; a draw from the floor beyond the prior's last weight gives the last state
     the prior covers (a state the model leads into but the source never tried has prior 0
     and is never drawn)."""
-    model = _model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])  # state 2 never tried
+    model = source_model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])  # state 2 never tried
     loc = ident.localisation(model, np.array([[1.0], [2.0], [3.0]]), sparse=True)
     ib, state, sb, sm = _filter(loc, 2)
     assert list(ib.prior) == [0.5, 0.5, 0.0]
@@ -348,7 +330,7 @@ def test_a_state_outside_the_prior_gets_no_evidence_and_no_promotion():
     """State 2 is reached (0 -> 2) but never tried: prior 0, where E is undefined. Its
     counts give it no evidence (E = 1) and are never promoted from the floor; the prior's
     states' are."""
-    model = _model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])
+    model = source_model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])
     loc = ident.localisation(model, np.zeros((3, 1)), eps=0.1, c0=1.0, sparse=True, prune=0.0,
                              expand=0.99)
     ib, state, sb, sm = _filter(loc, 2)
@@ -367,7 +349,7 @@ def test_a_state_outside_the_prior_gets_no_evidence_and_no_promotion():
 def test_an_overflowing_emission_falls_back_to_the_prior():
     """Counts that overflow the evidence (c0 tiny): the belief is the prior, all floor, mass
     one (then expanded onto the prior's support)."""
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     loc = ident.localisation(model, np.zeros((2, 1)), c0=1e-320, sparse=True)
     ib, state, sb, sm = _filter(loc, 2)
     state.belief[1] = [1e300, 1e300]
@@ -384,7 +366,7 @@ def test_an_overflowing_emission_falls_back_to_the_prior():
 
 
 def test_bad_options_are_refused():
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     q = np.zeros((2, 1))
     with pytest.raises(InputError, match="kappa = 1"):
         ident.localisation(model, q, kappa=0.5, sparse=True)
@@ -399,17 +381,17 @@ def test_bad_options_are_refused():
     with pytest.raises(InputError, match="expand < 1"):
         ident.localisation(model, q, sparse=True, expand=1.5)
     # distinct rewards must lie more than twice the tolerance (1e-9) apart
-    near = _model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 2.5e-9])
+    near = source_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 2.5e-9])
     assert ident.localisation(near, q, sparse=True).sparse
     with pytest.raises(InputError, match=r"more than 2e-09 apart"):
-        ident.localisation(_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 2e-9]), q, sparse=True)
+        ident.localisation(source_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 2e-9]), q, sparse=True)
     with pytest.raises(InputError, match="sparse filter"):
         ident.localisation(model, q, commit=True)
     with pytest.raises(InputError, match="resting filter"):
         ident.localisation(model, q, sparse=True, lazy=True)
     with pytest.raises(InputError, match="exclude each other"):
         ident.localisation(model, q, sparse=True, commit=True, sample=True)
-    many = _model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])
+    many = source_model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])
     with pytest.raises(InputError, match="distinct rewards"):
         ident.localisation(many, np.zeros((1, 1)), sparse=True)
 
@@ -442,7 +424,7 @@ def test_the_start_state_prior_by_hand():
 
 
 def test_the_start_state_prior_needs_the_sources_start_counts():
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     q = np.zeros((2, 1))
     with pytest.raises(InputError, match="start counts"):
         ident.localisation(model, q, sparse=True, start=True)
@@ -487,7 +469,7 @@ def test_the_floor_promotes_its_counted_share_when_c0_is_below_one():
     0.1 (1 + 1 / 0.5) = 0.3, total 3. Its part on state 1, 0.1 * 1 / 0.5 = 0.2, reaches the
     share (0.2 >= 0.05 * 3) and is promoted: w = (2.45 / 3 on 1, 0.15 on 0), floor 0.1 / 3,
     which written out is the dense posterior (1/6, 5/6)."""
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     loc = ident.localisation(model, np.zeros((2, 1)), eps=0.1, c0=0.5, sparse=True)
     ib, state, sb, sm = _filter(loc, 2)
     state.belief[1] = [0.0, 1.0]
@@ -503,7 +485,7 @@ def test_an_id_without_counts_gives_no_evidence_even_when_c0_prior_underflows():
     """An id with no counts (no floor count either) leaves the prediction as it is: E = 1 is
     not computed, so a c0 so small that c0 * prior is 0 (the smallest double, 5e-324, times
     1/2) does not turn it into 0 / 0."""
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     loc = ident.localisation(model, np.zeros((2, 1)), eps=0.1, c0=5e-324, sparse=True)
     ib, state, sb, sm = _filter(loc, 2)
     assert 5e-324 * ib.prior[0] == 0.0
@@ -516,7 +498,7 @@ def test_a_reward_at_the_tolerance_matches_its_class():
     """A reward exactly REWARD_TOL (1e-9) from the model's 0 is that reward: the prediction
     follows the model (0.45 each, floor 0.1) and the hypothesis its successor, instead of
     the prior's fall-back and no successor."""
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 0.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 0.0])
     loc = ident.localisation(model, np.zeros((2, 1)), eps=0.1, c0=2.0, sparse=True,
                              commit=True)
     ib, state, sb, sm = _filter(loc, 2)
@@ -532,7 +514,7 @@ def test_the_draw_takes_half_open_intervals():
     """A tracked state j is drawn for u in [acc_(j-1), acc_j) and the floor's state x for t in
     [cdf(x-1), cdf(x)): a u on a boundary draws the next state, and u = 0 never a state the
     prior gives no mass (state 0, reached but never tried: prior (0, 1/2, 1/2))."""
-    model = _model(3, 1, [1, 2], [0, 0], [2, 0], [-1.0, -1.0])
+    model = source_model(3, 1, [1, 2], [0, 0], [2, 0], [-1.0, -1.0])
     loc = ident.localisation(model, np.zeros((3, 1)), sparse=True)
     ib, state, sb, sm = _filter(loc, 2)
     assert list(ib.prior_cdf) == [0.0, 0.5, 1.0]
@@ -548,14 +530,14 @@ def test_the_draw_with_no_floor_or_nothing_tracked():
     """No floor and u beyond the one tracked state's mass (rounding): that state, not a draw
     from the prior; an empty belief (nothing tracked, no floor): the prior's draw by u itself;
     from the floor beyond the prior's last weight with only state 0 in the prior: state 0."""
-    model = _model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])  # prior (1/2, 1/2, 0)
+    model = source_model(3, 1, [0, 1], [0, 0], [2, 0], [-1.0, -1.0])  # prior (1/2, 1/2, 0)
     loc = ident.localisation(model, np.zeros((3, 1)), sparse=True)
     ib, state, sb, sm = _filter(loc, 2)
     sb.x[0], sb.w[0], sb.mark[0], sb.n[0], sb.lam[0] = 0, 0.9, 0, 1, 0.0
     assert sparse_pick(sb, ib, 0.95) == 0
     sb.n[0], sb.mark[0] = 0, -1
     assert sparse_pick(sb, ib, 0.25) == 0 and sparse_pick(sb, ib, 0.75) == 1
-    one = _model(2, 1, [0], [0], [1], [-1.0])  # state 1 reached, never tried: prior (1, 0)
+    one = source_model(2, 1, [0], [0], [1], [-1.0])  # state 1 reached, never tried: prior (1, 0)
     ib1, _, sb1, _ = _filter(ident.localisation(one, np.zeros((2, 1)), sparse=True), 1)
     sb1.lam[0] = 1.0
     assert sparse_pick(sb1, ib1, 1.0) == 0
@@ -584,7 +566,7 @@ def test_the_option_checks_hold_at_their_boundaries():
     """Each check of the sparse filter's options refuses its boundary and accepts just inside
     it (the mutation check's survivors: a `<` read as `<=` passes every value but the
     boundary)."""
-    model = _model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
+    model = source_model(2, 1, [0, 1], [0, 0], [1, 0], [-1.0, -1.0])
     q = np.zeros((2, 1))
     with pytest.raises(InputError, match="kappa = 1"):
         ident.localisation(model, q, kappa=1.5, sparse=True)
@@ -597,8 +579,8 @@ def test_the_option_checks_hold_at_their_boundaries():
         ident.localisation(model, q, sparse=True, prune=1.0, expand=0.5)
     # rewards 1e-9 apart (below twice the tolerance) are refused, 64 distinct ones accepted
     with pytest.raises(InputError, match=r"more than 2e-09 apart"):
-        ident.localisation(_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 1e-9]), q, sparse=True)
-    most = _model(1, 1, [0] * 64, [0] * 64, [0] * 64, [float(k) for k in range(64)])
+        ident.localisation(source_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 1e-9]), q, sparse=True)
+    most = source_model(1, 1, [0] * 64, [0] * 64, [0] * 64, [float(k) for k in range(64)])
     assert ident.localisation(most, np.zeros((1, 1)), sparse=True).sparse
     # the start-state prior needs start counts that sum to more than 0; one start is enough
     with pytest.raises(InputError, match="needs the source.s start counts"):
@@ -633,7 +615,7 @@ def test_carry_resume_and_start_by_hand_with_two_actions_and_one_start():
     more probable, though a later outcome differs from it. Resuming on hypothesis 0 (a valid
     state, not "none") puts ``1 - eps`` on it. With one start state (state 1 counted as the
     source's only start) an episode's belief is ``1 - eps`` on it and ``eps`` in the floor."""
-    model = _model(3, 2, [0, 0, 0, 1, 2], [0, 1, 1, 0, 1], [1, 0, 2, 2, 0],
+    model = source_model(3, 2, [0, 0, 0, 1, 2], [0, 1, 1, 0, 1], [1, 0, 2, 2, 0],
                    [-1.0, -1.0, -1.0, -1.0, -1.0], [1, 3, 1, 1, 1])
     model = replace(model, starts=np.array([0.0, 4.0, 0.0]))
     loc = ident.localisation(model, np.zeros((3, 2)), eps=0.2, c0=2.0, sparse=True,
