@@ -112,16 +112,22 @@ class SparseFilter:
         self._emit(s)
         self._push(s, -1, -1)
 
+    def _emission(self, s: int, x: int) -> float:
+        """``E(x, s) = 1 + floor(s) / c0 + belief(s, x) / (c0 prior(x))`` from the counts as
+        they are; 1 where id ``s`` has no evidence on ``x`` or ``x`` no prior."""
+        st, c0 = self.state, self.c0
+        f, cnt = float(st.belief_floor[s]), float(st.belief[s, x])
+        if self.prior[x] > 0.0 and (cnt > 0.0 or f > 0.0):
+            return (1.0 + f / c0) + cnt / (c0 * self.prior[x])
+        return 1.0
+
     def _emit(self, s: int) -> None:
         """Emission of ``s``, normalisation, expansion, pruning, and the counts of ``s``."""
         st, prior, c0 = self.state, self.prior, self.c0
         f = float(st.belief_floor[s])
-        base = 1.0 + f / c0
         total = 0.0
         for x in self.w:
-            cnt = float(st.belief[s, x])
-            if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0):
-                self.w[x] *= base + cnt / (c0 * prior[x])
+            self.w[x] *= self._emission(s, x)
             total += self.w[x]
         lam = self.lam
         lost = lam * (1.0 + float(st.belief_tot[s]) / c0)
@@ -156,11 +162,9 @@ class SparseFilter:
         self.w, self.lam = kept, lam
         self.e = {}
         for x, v in self.w.items():
-            cnt = float(st.belief[s, x])
             if self.smooth:  # the emission factor of s on x, for the backward pass
-                self.e[x] = (base + cnt / (c0 * prior[x])
-                             if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0) else 1.0)
-            c = cnt + v
+                self.e[x] = self._emission(s, x)
+            c = float(st.belief[s, x]) + v
             st.belief[s, x] = c
             if c > st.smax[s]:
                 st.smax[s] = c

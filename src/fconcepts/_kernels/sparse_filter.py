@@ -109,6 +109,16 @@ def _add(sb, x, v):
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
+def _emission(cnt, f, base, c0, px):
+    """The emission factor ``E(x, s) = 1 + f / c0 + cnt / (c0 px)`` of an id with floor
+    counts ``f`` (``base = 1 + f / c0``) and tracked counts ``cnt`` on a state of prior
+    ``px``; 1 where the id has no evidence on it or the state no prior."""
+    if px > 0.0 and (cnt > 0.0 or f > 0.0):
+        return base + cnt / (c0 * px)
+    return 1.0
+
+
+@nb.njit(cache=True, _nrt=False, inline="always")
 def _emit_and_record(s, sb, sm):
     """Emission of id ``s`` on the belief ``(w, lam)`` (unnormalised), normalisation,
     expansion, pruning, and the soft counts of ``s`` (see the module's docstring)."""
@@ -120,9 +130,7 @@ def _emit_and_record(s, sb, sm):
     total = 0.0
     for i in range(n):
         x = sb.x[i]
-        cnt = belief[s, x]
-        if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0):
-            sb.w[i] *= base + cnt / (c0 * prior[x])
+        sb.w[i] *= _emission(belief[s, x], f, base, c0, prior[x])
         total += sb.w[i]
     lam = sb.lam[0]
     lost = lam * (1.0 + tot[s] / c0)  # the floor's posterior mass, promotions included
@@ -169,8 +177,7 @@ def _emit_and_record(s, sb, sm):
         x = sb.x[i]
         cnt = belief[s, x]
         if sm.smooth:  # the emission factor of s on x, for the backward pass
-            sb.e[i] = (base + cnt / (c0 * prior[x]) if prior[x] > 0.0 and (cnt > 0.0 or f > 0.0)
-                       else 1.0)
+            sb.e[i] = _emission(cnt, f, base, c0, prior[x])
         c = cnt + sb.w[i]
         belief[s, x] = c
         if c > smax[s]:
