@@ -429,9 +429,7 @@ def test_nearest_concept_ties_go_to_the_lowest_row():
     assert got == 1
 
 
-@pytest.mark.parametrize("u, want", [(-1.0, [0.25 * 1 + 0.75 * 3]), (0.0, [1.0]),
-                                     (0.3, [3.0]), (0.99, [3.0])])
-def test_advice_row_of_localisation_is_the_mean_or_a_drawn_state(u, want):
+def test_advice_row_of_localisation_is_the_posterior_mean():
     mod = SourceModel.from_log([0, 1], [0, 0], [1, 0], [-1.0, -1.0], [1, 1], 2, 1)
     loc = ident.localisation(mod, np.array([[1.0], [3.0]]))
     arr = Arrays(np.ones((1, 1)), np.zeros((1, 1)), np.ones((1, 1)), np.array([0, 1]), 0)
@@ -441,8 +439,8 @@ def test_advice_row_of_localisation_is_the_mean_or_a_drawn_state(u, want):
     tables = kb.Tables(z, z, np.zeros((1, 1), np.int64), z, z)
     scratch = kb.Scratch(np.empty(1), np.empty(1), np.empty(1), np.empty(1), np.empty(1),
                          np.array([0.25, 0.75]), np.empty(2))
-    assert advice_row(0, 0, 0, tables, advice, bundle, state, scratch, u) == -1
-    np.testing.assert_allclose(scratch.adv, want)
+    assert advice_row(0, 0, 0, tables, advice, bundle, state, scratch) == -1
+    np.testing.assert_allclose(scratch.adv, [0.25 * 1 + 0.75 * 3])
 
 
 def test_documented_defaults():

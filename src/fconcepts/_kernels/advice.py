@@ -14,11 +14,10 @@ import numpy as np
 from fconcepts._kernels.identification import (
     IDENT_LOCALISE,
     IDENT_SIGNATURE,
-    belief_sample,
     belief_values,
     signature_concept,
 )
-from fconcepts._kernels.sparse_filter import sparse_sample, sparse_values
+from fconcepts._kernels.sparse_filter import sparse_values
 
 # Advice.level_mode: which hierarchy level advises a state visited M < H times
 LEVEL_PAPER = 0  # level H - M (SPEC 7 step 3)
@@ -259,26 +258,21 @@ def own_concept(s, Q, U, level, level_offsets, block_offsets, top, centers, poin
 
 
 @nb.njit(cache=True, _nrt=False)
-def advice_row(s, s_w, M, tables, advice, ident, state, scratch, u):
+def advice_row(s, s_w, M, tables, advice, ident, state, scratch):
     """What the advice of state ``s`` (visited ``M`` times) acts on: a row of
     ``advice.action_values`` (the paper's lookup, or reward-signature's concept), or -1 when
     localising: then the values are the posterior mean of the source's values under the
-    filter ``scratch.filt`` (with ``ident.sample`` and ``u >= 0``: the values of one source
-    state drawn from it by the uniform ``u``), written into ``scratch.adv``.
+    filter (``scratch.sb`` for the sparse one, else ``scratch.filt``), written into
+    ``scratch.adv``. (The learner's advised steps compute the localising conditions' values
+    themselves, drawn ones included; this serves the hand-over and reward-signature.)
 
     ``s_w`` is read only by the diagnostic ``QUERY_GIVEN``.
     """
     if ident.mode == IDENT_LOCALISE and ident.sparse and ident.truth.shape[0] == 0:
-        if u >= 0.0:
-            sparse_sample(scratch.sb, ident, scratch.adv, u)
-        else:
-            sparse_values(scratch.sb, ident, scratch.adv)
+        sparse_values(scratch.sb, ident, scratch.adv)
         return -1
     if ident.mode == IDENT_LOCALISE:
-        if u >= 0.0:
-            belief_sample(scratch.filt, ident.src_q, scratch.adv, u)
-        else:
-            belief_values(scratch.filt, ident.src_q, scratch.adv)
+        belief_values(scratch.filt, ident.src_q, scratch.adv)
         return -1
     if ident.mode == IDENT_SIGNATURE and M > 0:
         off = advice.level_offsets
@@ -310,7 +304,7 @@ def hand_over(s, s_w, tables, advice, ident, state, scratch):
             if C[s, i] == 0:
                 Q[s, i] = best
         return
-    row = advice_row(s, s_w, advice.H - 1, tables, advice, ident, state, scratch, -1.0)
+    row = advice_row(s, s_w, advice.H - 1, tables, advice, ident, state, scratch)
     vals = advice.action_values[row] if row >= 0 else scratch.adv
     for i in range(m):
         if mode == HANDOVER_SEED or C[s, i] == 0:

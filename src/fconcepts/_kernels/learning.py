@@ -278,7 +278,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                     vals = adv
                 else:  # reward-signature (issue 7): the concept its rewards identify
                     vals = action_values[advice_row(s, s_w, M, tables, advice, ident, state,
-                                                    scratch, -1.0)]
+                                                    scratch)]
                 a = _softmax_sample(vals, adv_tau if adv_tau > 0.0 else tau, rng_state, buf)
                 advised += 1
                 level = 1 if flat else max(1, H - M)
