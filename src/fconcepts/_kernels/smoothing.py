@@ -100,6 +100,23 @@ def _final_message(tr, t, m, a, r, ident):
     return any_
 
 
+@nb.njit(cache=True, _nrt=False, inline="always")
+def _rescale(tr, lo, hi):
+    """Scale step ``t``'s messages ``tr.b[lo:hi]`` so that ``sum w b = sum w`` (the tracked
+    mass kept); whether they explain the step at all (``sum w b > 0``, finite)."""
+    num = 0.0
+    den = 0.0
+    for k in range(lo, hi):
+        num += tr.w[k]
+        den += tr.w[k] * tr.b[k]
+    if not (den > 0.0 and np.isfinite(den)):
+        return False
+    scale = num / den
+    for k in range(lo, hi):
+        tr.b[k] *= scale
+    return True
+
+
 @nb.njit(cache=True, _nrt=False)
 def trail_smooth(tr, m, sm, ident, done, a, r):
     """The backward pass over the trail and the counts' corrections (see the module's
@@ -119,38 +136,21 @@ def trail_smooth(tr, m, sm, ident, done, a, r):
             tr.b[lo] = 1.0
             continue
         if t == T - 1 and done and _final_message(tr, t, m, a, r, ident):
-            num = 0.0
-            den = 0.0
-            for k in range(lo, hi):
-                num += tr.w[k]
-                den += tr.w[k] * tr.b[k]
-            chained = den > 0.0
-            if chained:
-                scale = num / den
-                for k in range(lo, hi):
-                    tr.b[k] *= scale
+            chained = _rescale(tr, lo, hi)
         elif t < T - 1 and tr.c[t + 1] >= 0:
             lo1, hi1 = tr.off[t + 1], tr.off[t + 2]
             for k in range(lo1, hi1):  # e_{t+1} beta_{t+1} on the tracked successors
                 g[tr.x[k]] = tr.e[k] * tr.b[k]
             base = (tr.c[t + 1] * m + tr.a[t + 1]) * n_x
-            num = 0.0
-            den = 0.0
             for k in range(lo, hi):
                 row = base + tr.x[k]
                 v = 0.0
                 for o in range(off[row], off[row + 1]):
                     v += p[o] * g[nxt[o]]
                 tr.b[k] = v
-                num += tr.w[k]
-                den += tr.w[k] * v
             for k in range(lo1, hi1):
                 g[tr.x[k]] = 0.0
-            if den > 0.0 and np.isfinite(den):
-                chained = True
-                scale = num / den
-                for k in range(lo, hi):
-                    tr.b[k] *= scale
+            chained = _rescale(tr, lo, hi)
         if not chained:  # the chain starts again here: no correction at t
             for k in range(lo, hi):
                 tr.b[k] = 1.0
