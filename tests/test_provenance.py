@@ -131,7 +131,8 @@ def test_the_digest_covers_the_kernels_and_what_they_depend_on_not_the_cli():
     for name in ("cli.py", "cli_protocol.py", "cli_reproduce.py", "__main__.py", "plots.py",
                  "report.py", "worlds/render.py", "bench/bench_learning.py", "reference.py",
                  "reference_identification.py", "reference_filter.py", "metrics.py",
-                 "statistics.py", "transfer_metrics.py", "compare.py", "sensitivity.py"):
+                 "statistics.py", "survival.py", "transfer_metrics.py", "compare.py",
+                 "sensitivity.py"):
         assert name not in files, name
     assert all("__pycache__" not in f for f in files)
 

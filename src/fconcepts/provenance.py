@@ -52,9 +52,9 @@ NUMERIC_DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "gymnasium")
 #: runs depend on, counts; ``tests/test_provenance.py`` checks that no counted module imports
 #: a left-out one at its top level.
 EXCLUDED = ("cli.py", "cli_*.py", "__main__.py", "plots.py", "plots_*.py", "figures.py",
-            "report.py", "metrics.py", "statistics.py", "transfer_metrics.py", "compare.py",
-            "sensitivity.py", "sweep_report.py", "reference*.py", "worlds/render.py",
-            "bench/*")
+            "report.py", "metrics.py", "statistics.py", "survival.py", "transfer_metrics.py",
+            "compare.py", "compare_*.py", "sensitivity.py", "sweep_report.py", "reference*.py",
+            "worlds/render.py", "bench/*")
 
 #: Package data that can enter a number (the built-in maps, the example points): digested
 #: by their bytes.
