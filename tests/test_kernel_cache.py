@@ -87,9 +87,9 @@ def test_the_cache_dir_and_numbas_own_setting(tmp_path):
     assert kernel_cache_dir(KERNELS, str(tmp_path)) == tmp_path / f"numba-{digest}"
     assert kernel_cache_dir(KERNELS).parent == KERNELS / "__pycache__"
     assert numba.config.CACHE_DIR == os.environ.get("NUMBA_CACHE_DIR", "")  # restored
-    # every kernel module is imported under the setting (a new module must be listed)
-    assert sorted(_kernels._MODULES) == sorted(
-        p.stem for p in KERNELS.glob("*.py") if p.stem != "__init__")
+    # every kernel module is imported under the setting, a new one too
+    assert [p.stem for p in KERNELS.glob("*.py") if p.stem != "__init__"
+            and f"fconcepts._kernels.{p.stem}" not in sys.modules] == []
 
 
 def test_a_package_folder_that_is_not_writable_caches_in_the_users_dir(tmp_path, monkeypatch):

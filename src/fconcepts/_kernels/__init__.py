@@ -23,9 +23,6 @@ import numba
 
 KEEP = 8  # cache directories of other kernel sources kept (about 7 MB each)
 _HERE = Path(__file__).resolve().parent
-_MODULES = ("rng", "bundles", "world", "distance", "clustering", "identification",
-            "sparse_filter", "smoothing", "transport", "bisimulation", "advice", "evaluation",
-            "learning", "mountaincar")
 
 
 def kernel_sources_digest(folder=_HERE) -> str:
@@ -77,6 +74,7 @@ def prune_cache_dirs(current: Path, keep: int = KEEP) -> list[Path]:
 
 def _import_kernels():
     import importlib
+    import pkgutil
 
     saved = numba.config.CACHE_DIR
     target = kernel_cache_dir(_HERE, saved)
@@ -87,8 +85,8 @@ def _import_kernels():
         pass  # numba then falls back to its own locations, as without this module
     numba.config.CACHE_DIR = str(target)
     try:
-        for name in _MODULES:
-            importlib.import_module(f"{__name__}.{name}")
+        for info in pkgutil.iter_modules(__path__):
+            importlib.import_module(f"{__name__}.{info.name}")
     finally:
         numba.config.CACHE_DIR = saved
 
