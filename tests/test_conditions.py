@@ -275,6 +275,30 @@ def test_smoothing_changes_only_what_later_episodes_read(grid):
         assert not np.array_equal(a, b), f
 
 
+def test_the_mode_condition_is_smoothing_with_the_posteriors_mode_as_hypothesis(grid):
+    """localisation-commit-mode is localisation-commit-smooth with the posterior's mode as
+    each hypothesis (every other option the same), and its runs differ."""
+    from dataclasses import fields, replace
+
+    from fconcepts.conditions_base import ConditionParams
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+    names = ("localisation-commit-smooth", "localisation-commit-mode")
+    smooth, mode = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
+                    for n in names)
+    assert mode.commit_mode and not smooth.commit_mode
+    for f in fields(smooth):
+        if f.name != "commit_mode":
+            a, b = getattr(smooth, f.name), getattr(mode, f.name)
+            same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
+            assert same, f.name
+    c = cfg.with_(conditions=names, condition_params=ConditionParams())
+    res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
+    assert not np.array_equal(res["localisation-commit-smooth/returns"],
+                              res["localisation-commit-mode/returns"])
+
+
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
     """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
     report says what it stands for and on what it was chosen (SPEC 10)."""

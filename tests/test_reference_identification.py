@@ -184,6 +184,9 @@ EXTRAS = {
         c.hierarchy, identification=_loc(c, sparse=True, commit=True, lazy=True, smooth=True,
                                          c0=3.0), advise_visits=1)),
         {"committed", "rested", "smoothed"}),
+    "localisation-commit-mode redrawn, c0 3": (lambda c: _run(TransferPolicy(
+        c.hierarchy, identification=_loc(c, sparse=True, commit=True, commit_mode=True, c0=3.0))),
+        {"committed", "redrawn"}),
     "hierarchy fade seed": (lambda c: _run(TransferPolicy(c.hierarchy, fade=True,
                                                           handover="seed")),
                             {"fade-declined", "handover"}),
@@ -217,6 +220,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "localisation-commit-lazy": {"committed", "start-prior", "rested", "resumed"},
     "localisation-commit-tight": {"committed", "start-prior"},
     "localisation-commit-smooth": {"committed", "start-prior", "smoothed"},
+    "localisation-commit-mode": {"committed", "start-prior", "smoothed"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

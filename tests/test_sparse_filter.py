@@ -20,6 +20,7 @@ from fconcepts._kernels.sparse_filter import (
     sparse_carry,
     sparse_confidence,
     sparse_follow,
+    sparse_hypothesis,
     sparse_model,
     sparse_pick,
     sparse_resume,
@@ -391,6 +392,8 @@ def test_bad_options_are_refused():
         ident.localisation(model, q, sparse=True, lazy=True)
     with pytest.raises(InputError, match="exclude each other"):
         ident.localisation(model, q, sparse=True, commit=True, sample=True)
+    with pytest.raises(InputError, match=r"commit_mode=True\) needs committed hypotheses"):
+        ident.localisation(model, q, sparse=True, commit_mode=True)
     many = source_model(1, 1, [0] * 70, [0] * 70, [0] * 70, [float(k) for k in range(70)])
     with pytest.raises(InputError, match="distinct rewards"):
         ident.localisation(many, np.zeros((1, 1)), sparse=True)
@@ -630,3 +633,33 @@ def test_carry_resume_and_start_by_hand_with_two_actions_and_one_start():
     assert _listed(sb) == pytest.approx({1: 0.8}) and sb.lam[0] == pytest.approx(0.2)
     ref = SparseFilter(loc, loc.start_state(2, 2), Counter())  # the reference, alike
     assert [ref.carry(0, a, -1.0) for a in (0, 1)] == [1, 0]
+
+
+def test_the_posteriors_mode_as_the_hypothesis_by_hand():
+    """With ``mode`` the hypothesis is the most believed tracked state, the first of equal
+    ones in list order, whatever the uniform; with nothing tracked it is the floor's draw by
+    the uniform; without ``mode`` it is the draw (:func:`sparse_pick`). The reference agrees."""
+    model = _branching_model()
+    loc = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True, commit_mode=True)
+    ib, state, sb, sm = _filter(loc, 3)
+    assert ib.commit_mode
+    weights = {2: 0.2, 1: 0.35, 0: 0.35}  # states 1 and 0 equal: 1 comes first
+    _believe(sb, weights)
+    sb.lam[0] = 0.1
+    ref = SparseFilter(loc, loc.start_state(3, 1), Counter())
+    ref.w, ref.lam = dict(weights), 0.1
+    for u in (0.0, 0.1, 0.5, 0.99):
+        assert sparse_hypothesis(sb, ib, u) == 1 == ref.hypothesis(u, True)
+    sb.w[0] = 0.5  # state 2, first in the list, now the most believed
+    ref.w[2] = 0.5
+    assert sparse_hypothesis(sb, ib, 0.9) == 2 == ref.hypothesis(0.9, True)
+    drawn = ident.localisation(model, np.eye(3)[:, :1], sparse=True, commit=True)
+    ibd = drawn.kernel_bundle(1)
+    assert not ibd.commit_mode
+    for u in (0.1, 0.3, 0.6, 0.95):  # the draw: state 2 below 0.5, 1 below 0.85, then 0
+        assert sparse_hypothesis(sb, ibd, u) == sparse_pick(sb, ibd, u) == ref.hypothesis(u, False)
+    assert [sparse_pick(sb, ibd, u) for u in (0.1, 0.6, 0.95)] == [2, 1, 0]
+    sb.mark[:], sb.n[0], sb.lam[0] = -1, 0, 1.0  # nothing tracked: the floor's draw
+    ref.w, ref.lam = {}, 1.0
+    for u in (0.1, 0.9):
+        assert sparse_hypothesis(sb, ib, u) == sparse_pick(sb, ib, u) == ref.hypothesis(u, True)

@@ -213,9 +213,12 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: each case), localisation-commit-tight (localisation-commit-start pruning at 0.3 of the
 #: uniform share, not 0.1) gives 0.947 and 0.740 (mean 0.844) against 0.947 and 0.709
 #: (0.828), and was the alias. Smoothing its soft counts at each episode's end,
-#: localisation-commit-smooth gives 0.948 and 0.767 (mean 0.857) on the same runs, and is now
-#: the alias (its taxi final performance is worse: -6.2 against -1.7).
-MAPPING_FREE = "localisation-commit-smooth"
+#: localisation-commit-smooth gives 0.948 and 0.767 (mean 0.857) on the same runs, and was
+#: the alias (its taxi final performance is worse: -6.2 against -1.7). Taking the posterior's
+#: mode as each hypothesis instead of a draw, localisation-commit-mode gives 0.954 and 0.818
+#: (mean 0.886) on the same 200 runs of each case, and is now the alias (its taxi final
+#: performance worse again, -8.1 against -6.2; the grid world's better, -0.0 against -0.7).
+MAPPING_FREE = "localisation-commit-mode"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
     "(chosen on development seed 0, docs/identification.md)", False,
@@ -232,9 +235,10 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
     "commit_c0": (
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
          "localisation-commit-start", "localisation-commit-lazy", "localisation-commit-tight",
-         "localisation-commit-smooth", "mapping-free"),
+         "localisation-commit-smooth", "localisation-commit-mode", "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
-    "tight_prune": (("localisation-commit-tight", "localisation-commit-smooth", "mapping-free"),
+    "tight_prune": (("localisation-commit-tight", "localisation-commit-smooth",
+                     "localisation-commit-mode", "mapping-free"),
                     "development root seed 0 (200 runs of each case) among 0.1, 0.2, 0.3, 0.5, "
                     "0.7 and 1"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),

@@ -73,11 +73,12 @@ def _reward_signature(ctx, seed, handover="off"):
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
                   gate=0.0, true_state=False, sparse=False, commit=False, start=False,
-                  truth="source", lazy=False, prune=None, smooth=False):
+                  truth="source", lazy=False, prune=None, smooth=False, commit_mode=False):
     pr = ctx.params
     prune = pr.localisation_prune if prune is None else prune  # the sparse filter's share
     key = (f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}-{truth}"
-           f"{'-lazy' if lazy else ''}-{prune}{'-smooth' if smooth else ''}")
+           f"{'-lazy' if lazy else ''}-{prune}{'-smooth' if smooth else ''}"
+           f"{'-mode' if commit_mode else ''}")
 
     def make():
         loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
@@ -85,7 +86,8 @@ def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, f
                                  kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
                                  prune=prune, expand=pr.localisation_expand,
-                                 commit=commit, start=start, lazy=lazy, smooth=smooth)
+                                 commit=commit, start=start, lazy=lazy, smooth=smooth,
+                                 commit_mode=commit_mode)
         if not true_state:
             return loc
         # oracle-state: the same advice with the true source state (known mapping);
@@ -170,6 +172,12 @@ IDENTIFICATION = (
               lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
                                               start=True, prune=ctx.params.tight_prune,
                                               smooth=True)),
+    Condition("localisation-commit-mode", "localisation-commit-smooth whose hypothesis, at an "
+              "episode's start and when the filter rules the last one out, is the posterior's "
+              "most believed tracked state instead of a draw from it", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              start=True, prune=ctx.params.tight_prune,
+                                              smooth=True, commit_mode=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),

@@ -135,6 +135,7 @@ class Identification:
     start_prior: np.ndarray | None = None  # sparse filter: (X,) where episodes start
     lazy: bool = False  # committed hypotheses: the filter rests where the advice has ended
     smooth: bool = False  # sparse filter: smoothing of the soft counts at an episode's end
+    commit_mode: bool = False  # committed hypotheses: the posterior's mode, not a draw
 
     def pruning_share(self) -> float:
         """The sparse filter's pruning share: ``sp_prune`` times the uniform share, 1 / the
@@ -180,7 +181,8 @@ class Identification:
         return (True, self.pruning_share(), float(self.sp_expand),
                 np.ascontiguousarray(floor_like), np.ascontiguousarray(self.prior @ self.src_q),
                 prior_best, np.cumsum(self.prior), np.flatnonzero(self.prior > 0.0),
-                bool(self.commit), *self._start_arrays(), bool(self.lazy), bool(self.smooth))
+                bool(self.commit), *self._start_arrays(), bool(self.lazy), bool(self.smooth),
+                bool(self.commit_mode))
 
     def _start_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """The start-state prior's support and weights (empty: an episode starts from the
@@ -224,7 +226,8 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                  prior: np.ndarray | None = None, gate: float = 0.0, sparse: bool = False,
                  prune: float = 0.1, expand: float = 0.5,
                  commit: bool = False, start: bool = False,
-                 lazy: bool = False, smooth: bool = False) -> Identification:
+                 lazy: bool = False, smooth: bool = False,
+                 commit_mode: bool = False) -> Identification:
     """localisation: along each episode, filter a posterior over the source's own states with
     its empirical model, the target's ids being emissions whose probabilities are learnt
     online (soft counts, pseudo-count ``c0``); act on the posterior mean of ``source_Q``
@@ -251,7 +254,10 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
     resting filter). ``smooth`` (sparse filter only): at an episode's end a backward pass
     corrects the soft counts its steps recorded to the smoothed posterior
     (:mod:`fconcepts._kernels.smoothing`), so that what a later step reveals reaches the
-    ids visited before it."""
+    ids visited before it. ``commit_mode`` (committed hypotheses only): each hypothesis, at an
+    episode's start and when the filter rules the last one out, is the posterior's most
+    believed tracked state (the first of equal ones) instead of a draw; with nothing
+    tracked, a draw from the floor."""
     require(0.0 < eps < 1.0 and c0 > 0.0 and kappa > 0.0, "need 0 < eps < 1, c0 > 0, kappa > 0")
     require(sparse or not commit, "committed hypotheses need the sparse filter (sparse=True)")
     require(sparse or not start, "the start-state prior needs the sparse filter (sparse=True)")
@@ -259,6 +265,8 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
             "(sparse=True)")
     require(commit or not lazy, "the resting filter (lazy=True) needs committed hypotheses "
             "(commit=True)")
+    require(commit or not commit_mode, "the posterior's mode as the hypothesis "
+            "(commit_mode=True) needs committed hypotheses (commit=True)")
     require(not start or (model.starts is not None and model.starts.sum() > 0),
             "the start-state prior needs the source's start counts (SourceModel.starts: "
             "build the model with from_outcome_counts(..., starts=result.start_counts))")
@@ -290,7 +298,7 @@ def localisation(model: SourceModel, source_Q: np.ndarray, eps: float = 0.05,
                          model=model, src_q=Q, prior=prior.astype(float), sample=bool(sample),
                          gate=float(gate), sparse=bool(sparse), sp_prune=float(prune),
                          sp_expand=float(expand), commit=bool(commit), lazy=bool(lazy),
-                         smooth=bool(smooth),
+                         smooth=bool(smooth), commit_mode=bool(commit_mode),
                          start_prior=model.starts / model.starts.sum() if start else None)
     # the pruning share below the expansion's
     require(not sparse or loc.pruning_share() < expand,

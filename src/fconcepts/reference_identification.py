@@ -237,7 +237,7 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
             adv.sf.start(s)
             adv.resting = False
             if adv.commit:
-                adv.h = adv.sf.draw(rng.uniform())
+                adv.h = adv.sf.hypothesis(rng.uniform(), adv.ident.commit_mode)
         elif adv.localise:
             adv.filt = adv.believe(s_w) if adv.truth is not None else \
                 filter_start(s, adv.fm, state, events)
@@ -288,7 +288,7 @@ def run_episodes(world, percept, Q, U, C, mean, m2, rng_state, cfg, n_episodes, 
                         adv.h = adv.sf.follow(adv.h, a, r)
                 if adv.commit and (adv.h < 0 or adv.h not in adv.sf.w):
                     events["redrawn"] += 1
-                    adv.h = adv.sf.draw(rng.uniform())
+                    adv.h = adv.sf.hypothesis(rng.uniform(), adv.ident.commit_mode)
             elif adv.localise and not done:
                 adv.filt = adv.believe(s2_w) if adv.truth is not None else \
                     filter_step(adv.filt, a, r, s2, adv.fm, state, events)

@@ -261,6 +261,18 @@ class SparseFilter:
             return x
         return list(self.w)[-1]
 
+    def hypothesis(self, u: float, mode: bool) -> int:
+        """A committed hypothesis: drawn by the uniform ``u`` (:meth:`draw`), or with ``mode``
+        the most believed tracked state (the first of equal ones; the draw when none is
+        tracked)."""
+        if not mode or not self.w:
+            return self.draw(u)
+        best, best_w = -1, -1.0
+        for x, bx in self.w.items():
+            if bx > best_w:
+                best, best_w = x, bx
+        return best
+
     def follow(self, h: int, a: int, r: float) -> int:
         """The committed hypothesis ``h`` after action ``a`` and reward ``r``: its successor
         in the model (outcomes of the reward's class) that the filter believes most, the

@@ -197,6 +197,9 @@ class IdentInputs(NamedTuple):
     # steps corrects the soft counts they recorded to the smoothed posterior
     # (fconcepts._kernels.smoothing)
     smooth: bool = False
+    # committed hypotheses: the posterior's most believed tracked state instead of a draw
+    # (fconcepts._kernels.sparse_filter.sparse_hypothesis)
+    commit_mode: bool = False
 
 
 class IdentState(NamedTuple):

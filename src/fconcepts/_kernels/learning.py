@@ -45,8 +45,8 @@ from fconcepts._kernels.sparse_filter import (
     sparse_commit_values,
     sparse_confidence,
     sparse_follow,
+    sparse_hypothesis,
     sparse_model,
-    sparse_pick,
     sparse_resume,
     sparse_sample,
     sparse_start,
@@ -142,7 +142,8 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
         when the posterior is that confident of one greedy action; ``commit``: the values of a
         committed hypothesis; ``lazy``, with it: the filter rests while the target is in an
         id whose advice has ended; ``smooth``: at each episode's end the soft counts its
-        filtered steps recorded are smoothed, :mod:`fconcepts._kernels.smoothing`).
+        filtered steps recorded are smoothed, :mod:`fconcepts._kernels.smoothing`;
+        ``commit_mode``: each hypothesis is the posterior's mode, not a draw).
         Per-level counters are indexed by ``H - M`` (at least 1) for these modes.
     state : IdentState
         The target's identification state of this run (reward sums; the localisation
@@ -230,7 +231,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                     trail_push(trail, sb, s, -1, -1)
                 resting = False
                 if commit:
-                    h = sparse_pick(sb, ident, uniform(rng_state))
+                    h = sparse_hypothesis(sb, ident, uniform(rng_state))
             else:
                 filter_start(s, ident, state, filt)
         ret = 0.0
@@ -347,7 +348,7 @@ def run_episodes(world, sensor, tables, params, advice, ident, state, reuse, out
                             trail = trail_room(trail, n_x)
                         trail_push(trail, sb, s2, a, c_r)
                     if commit and (h < 0 or sb.mark[h] < 0):  # ruled out: draw again
-                        h = sparse_pick(sb, ident, uniform(rng_state))
+                        h = sparse_hypothesis(sb, ident, uniform(rng_state))
                 else:
                     filter_step(filt, a, r, s2, m, ident, state, pred)
             ret += r

@@ -333,6 +333,21 @@ def sparse_pick(sb, ident, u):
 
 
 @nb.njit(cache=True, _nrt=False)
+def sparse_hypothesis(sb, ident, u):
+    """A committed hypothesis: drawn from ``b`` by the uniform ``u`` (:func:`sparse_pick`),
+    or with ``ident.commit_mode`` the posterior's mode among the tracked states (the first of
+    equal ones; the draw when none is tracked)."""
+    n = sb.n[0]
+    if not ident.commit_mode or n == 0:
+        return sparse_pick(sb, ident, u)
+    best = 0
+    for j in range(1, n):
+        if sb.w[j] > sb.w[best]:
+            best = j
+    return sb.x[best]
+
+
+@nb.njit(cache=True, _nrt=False)
 def sparse_sample(sb, ident, out, u):
     """``out = src_q[x]`` for the source state ``x`` drawn from ``b`` by the uniform ``u``
     (:func:`sparse_pick`)."""
