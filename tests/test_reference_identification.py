@@ -203,6 +203,8 @@ EXTRAS = {
     "reward-signature level 2 untried": (lambda c: _run(TransferPolicy(
         _scaled(c), identification=_sig(c, level=2), handover="untried")),
         {"signature", "handover"}),
+    "reward-signature flat": (lambda c: _run(TransferPolicy(
+        _scaled(c), identification=_sig(c), levels="flat")), {"signature"}),
     "reward-signature seed": (lambda c: _run(TransferPolicy(
         _scaled(c), identification=_sig(c), handover="seed")), {"signature", "handover"}),
 }

@@ -585,6 +585,9 @@ def test_the_option_checks_hold_at_their_boundaries():
         ident.localisation(source_model(2, 1, [0, 1], [0, 0], [1, 0], [0.0, 1e-9]), q, sparse=True)
     most = source_model(1, 1, [0] * 64, [0] * 64, [0] * 64, [float(k) for k in range(64)])
     assert ident.localisation(most, np.zeros((1, 1)), sparse=True).sparse
+    # only the rewards of non-final outcomes are classes: a final one 1e-9 from one is accepted
+    ends = source_model(2, 1, [0, 1], [0, 0], [1, -1], [0.0, 1e-9])
+    assert ident.localisation(ends, q, sparse=True).sparse
     # the start-state prior needs start counts that sum to more than 0; one start is enough
     with pytest.raises(InputError, match="needs the source.s start counts"):
         ident.localisation(replace(model, starts=np.zeros(2)), q, sparse=True, commit=True,
