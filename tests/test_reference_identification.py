@@ -223,6 +223,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "localisation-commit-tight": {"committed", "start-prior"},
     "localisation-commit-smooth": {"committed", "start-prior", "smoothed"},
     "localisation-commit-mode": {"committed", "start-prior", "smoothed"},
+    "localisation-commit-mode-lazy": {"committed", "start-prior", "smoothed", "rested"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

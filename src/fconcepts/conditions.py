@@ -235,10 +235,12 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
     "commit_c0": (
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
          "localisation-commit-start", "localisation-commit-lazy", "localisation-commit-tight",
-         "localisation-commit-smooth", "localisation-commit-mode", "mapping-free"),
+         "localisation-commit-smooth", "localisation-commit-mode",
+         "localisation-commit-mode-lazy", "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
     "tight_prune": (("localisation-commit-tight", "localisation-commit-smooth",
-                     "localisation-commit-mode", "mapping-free"),
+                     "localisation-commit-mode", "localisation-commit-mode-lazy",
+                     "mapping-free"),
                     "development root seed 0 (200 runs of each case) among 0.1, 0.2, 0.3, 0.5, "
                     "0.7 and 1"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),

@@ -178,6 +178,12 @@ IDENTIFICATION = (
               lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
                                               start=True, prune=ctx.params.tight_prune,
                                               smooth=True, commit_mode=True)),
+    Condition("localisation-commit-mode-lazy", "localisation-commit-mode whose filter rests "
+              "while the target is in an id whose advice has ended, as "
+              "localisation-commit-lazy's", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              start=True, prune=ctx.params.tight_prune,
+                                              smooth=True, commit_mode=True, lazy=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),
