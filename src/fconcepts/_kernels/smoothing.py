@@ -29,6 +29,7 @@ import numpy as np
 
 from fconcepts._kernels.bundles import Trail
 from fconcepts._kernels.identification import REWARD_TOL
+from fconcepts._kernels.sparse_filter import uidx
 
 
 @nb.njit(cache=True)
@@ -67,16 +68,16 @@ def trail_push(tr, sb, s, a, c):
     the chain breaks), the filter's kept list ``sb`` as recorded (room checked by
     :func:`trail_room`)."""
     t, k = tr.n[0], tr.n[1]
-    tr.s[t] = s
-    tr.a[t] = a
-    tr.c[t] = c
-    tr.off[t] = k
+    tr.s[uidx(t)] = s
+    tr.a[uidx(t)] = a
+    tr.c[uidx(t)] = c
+    tr.off[uidx(t)] = k
     for i in range(sb.n[0]):
-        tr.x[k] = sb.x[i]
-        tr.w[k] = sb.w[i]
-        tr.e[k] = sb.e[i]
+        tr.x[uidx(k)] = sb.x[i]
+        tr.w[uidx(k)] = sb.w[i]
+        tr.e[uidx(k)] = sb.e[i]
         k += 1
-    tr.off[t + 1] = k
+    tr.off[uidx(t) + uidx(1)] = k
     tr.n[0] = t + 1
     tr.n[1] = k
 
@@ -88,13 +89,13 @@ def _final_message(tr, t, m, a, r, ident):
     states of the last step ``t``; whether any is above 0."""
     off, p, nxt, rew = ident.mod_off, ident.mod_p, ident.mod_next, ident.mod_r
     any_ = False
-    for k in range(tr.off[t], tr.off[t + 1]):
-        row = tr.x[k] * m + a
+    for k in range(tr.off[uidx(t)], tr.off[uidx(t) + uidx(1)]):
+        row = uidx(tr.x[uidx(k)] * m + a)
         v = 0.0
-        for o in range(off[row], off[row + 1]):
-            if nxt[o] < 0 and abs(rew[o] - r) <= REWARD_TOL:
-                v += p[o]
-        tr.b[k] = v
+        for o in range(off[row], off[row + uidx(1)]):
+            if nxt[uidx(o)] < 0 and abs(rew[uidx(o)] - r) <= REWARD_TOL:
+                v += p[uidx(o)]
+        tr.b[uidx(k)] = v
         if v > 0.0:
             any_ = True
     return any_
@@ -107,13 +108,13 @@ def _rescale(tr, lo, hi):
     num = 0.0
     den = 0.0
     for k in range(lo, hi):
-        num += tr.w[k]
-        den += tr.w[k] * tr.b[k]
+        num += tr.w[uidx(k)]
+        den += tr.w[uidx(k)] * tr.b[uidx(k)]
     if not (den > 0.0 and np.isfinite(den)):
         return False
     scale = num / den
     for k in range(lo, hi):
-        tr.b[k] *= scale
+        tr.b[uidx(k)] *= scale
     return True
 
 
@@ -130,35 +131,35 @@ def trail_smooth(tr, m, sm, ident, done, a, r):
     n_x = sm.prior.shape[0]
     g = tr.g
     for t in range(T - 1, -1, -1):
-        lo, hi = tr.off[t], tr.off[t + 1]
+        lo, hi = tr.off[uidx(t)], tr.off[uidx(t) + uidx(1)]
         chained = False
         if hi - lo == 1:  # one tracked state: its smoothed mass is its filtered one
-            tr.b[lo] = 1.0
+            tr.b[uidx(lo)] = 1.0
             continue
         if t == T - 1 and done and _final_message(tr, t, m, a, r, ident):
             chained = _rescale(tr, lo, hi)
-        elif t < T - 1 and tr.c[t + 1] >= 0:
-            lo1, hi1 = tr.off[t + 1], tr.off[t + 2]
+        elif t < T - 1 and tr.c[uidx(t) + uidx(1)] >= 0:
+            lo1, hi1 = tr.off[uidx(t) + uidx(1)], tr.off[uidx(t) + uidx(2)]
             for k in range(lo1, hi1):  # e_{t+1} beta_{t+1} on the tracked successors
-                g[tr.x[k]] = tr.e[k] * tr.b[k]
-            base = (tr.c[t + 1] * m + tr.a[t + 1]) * n_x
+                g[uidx(tr.x[uidx(k)])] = tr.e[uidx(k)] * tr.b[uidx(k)]
+            base = (tr.c[uidx(t) + uidx(1)] * m + tr.a[uidx(t) + uidx(1)]) * n_x
             for k in range(lo, hi):
-                row = base + tr.x[k]
+                row = uidx(base + tr.x[uidx(k)])
                 v = 0.0
-                for o in range(off[row], off[row + 1]):
-                    v += p[o] * g[nxt[o]]
-                tr.b[k] = v
+                for o in range(off[row], off[row + uidx(1)]):
+                    v += p[uidx(o)] * g[uidx(nxt[uidx(o)])]
+                tr.b[uidx(k)] = v
             for k in range(lo1, hi1):
-                g[tr.x[k]] = 0.0
+                g[uidx(tr.x[uidx(k)])] = 0.0
             chained = _rescale(tr, lo, hi)
         if not chained:  # the chain starts again here: no correction at t
             for k in range(lo, hi):
-                tr.b[k] = 1.0
+                tr.b[uidx(k)] = 1.0
             continue
-        s = tr.s[t]
+        s = uidx(tr.s[uidx(t)])
         for k in range(lo, hi):
-            x = tr.x[k]
-            c = belief[s, x] + (tr.w[k] * tr.b[k] - tr.w[k])
+            x = uidx(tr.x[uidx(k)])
+            c = belief[s, x] + (tr.w[uidx(k)] * tr.b[uidx(k)] - tr.w[uidx(k)])
             if c < 0.0:
                 c = 0.0
             belief[s, x] = c

@@ -41,6 +41,9 @@ plus a *floor* of mass ``lam`` shaped like the prior:
 So a concentrated posterior costs a few states a step, and a broad one what the dense filter
 costs. Requires ``kappa = 1`` (the closed form) and the model split by reward. The plain
 Python version it is tested against is :class:`fconcepts.reference_identification.SparseFilter`.
+Indices known to be non-negative (list places, source states, model rows) are unsigned
+(:data:`uidx`), so that numba leaves out its code for a negative index (counted from the
+end): a filter step about 1.3 times faster, with the same numbers (``benchmarks/RESULTS.md``).
 """
 
 from typing import NamedTuple
@@ -49,6 +52,8 @@ import numba as nb
 import numpy as np
 
 from fconcepts._kernels.identification import REWARD_TOL, largest_mass
+
+uidx = np.uint64  # an index known to be >= 0, unsigned: numba emits no wraparound for it
 
 
 class SparseModel(NamedTuple):
@@ -98,14 +103,14 @@ def sparse_clear(sb):
 @nb.njit(cache=True, _nrt=False)
 def _add(sb, x, v):
     """``w(x) += v``, appending ``x`` to the tracked list if it is not on it."""
-    i = sb.mark[x]
+    i = sb.mark[uidx(x)]
     if i < 0:
         i = sb.n[0]
-        sb.x[i] = x
-        sb.w[i] = 0.0
-        sb.mark[x] = i
+        sb.x[uidx(i)] = x
+        sb.w[uidx(i)] = 0.0
+        sb.mark[uidx(x)] = i
         sb.n[0] = i + 1
-    sb.w[i] += v
+    sb.w[uidx(i)] += v
 
 
 @nb.njit(cache=True, _nrt=False, inline="always")
@@ -124,21 +129,21 @@ def _emit_and_record(s, sb, sm):
     expansion, pruning, and the soft counts of ``s`` (see the module's docstring)."""
     prior, c0 = sm.prior, sm.c0
     belief, floor, tot, smax = sm.belief, sm.belief_floor, sm.belief_tot, sm.smax
-    f = floor[s]
+    f = floor[uidx(s)]
     base = 1.0 + f / c0
     n = sb.n[0]
     total = 0.0
     for i in range(n):
-        x = sb.x[i]
-        sb.w[i] *= _emission(belief[s, x], f, base, c0, prior[x])
+        x = uidx(sb.x[i])
+        sb.w[i] *= _emission(belief[uidx(s), x], f, base, c0, prior[x])
         total += sb.w[i]
     lam = sb.lam[0]
-    lost = lam * (1.0 + tot[s] / c0)  # the floor's posterior mass, promotions included
+    lost = lam * (1.0 + tot[uidx(s)] / c0)  # the floor's posterior mass, promotions included
     total += lost
-    if lam > 0.0 and lam * smax[s] / c0 >= sm.prune * total:
+    if lam > 0.0 and lam * smax[uidx(s)] / c0 >= sm.prune * total:
         cut = sm.prune * total * c0 / lam  # promote the counts that reach the share
         for x in range(prior.shape[0]):
-            cnt = belief[s, x]
+            cnt = belief[uidx(s), x]
             if cnt >= cut and prior[x] > 0.0:
                 v = lam * cnt / c0
                 _add(sb, x, v)
@@ -155,7 +160,7 @@ def _emit_and_record(s, sb, sm):
     if lam > sm.expand:  # the floor holds most of the mass: track it again
         sup = sm.prior_sup
         for j in range(sup.shape[0]):
-            _add(sb, sup[j], lam * prior[sup[j]])
+            _add(sb, sup[j], lam * prior[uidx(sup[j])])
         lam = 0.0
     # prune (in place, order kept)
     keep = 0
@@ -165,25 +170,25 @@ def _emit_and_record(s, sb, sm):
         v = sb.w[i]
         if v < sm.prune:
             lam += v
-            sb.mark[x] = -1
+            sb.mark[uidx(x)] = -1
         else:
-            sb.x[keep] = x
-            sb.w[keep] = v
-            sb.mark[x] = keep
+            sb.x[uidx(keep)] = x
+            sb.w[uidx(keep)] = v
+            sb.mark[uidx(x)] = keep
             keep += 1
     sb.n[0] = keep
     sb.lam[0] = lam
     for i in range(keep):
-        x = sb.x[i]
-        cnt = belief[s, x]
+        x = uidx(sb.x[i])
+        cnt = belief[uidx(s), x]
         if sm.smooth:  # the emission factor of s on x, for the backward pass
             sb.e[i] = _emission(cnt, f, base, c0, prior[x])
         c = cnt + sb.w[i]
-        belief[s, x] = c
-        if c > smax[s]:
-            smax[s] = c
-    floor[s] = f + lam
-    tot[s] += 1.0
+        belief[uidx(s), x] = c
+        if c > smax[uidx(s)]:
+            smax[uidx(s)] = c
+    floor[uidx(s)] = f + lam
+    tot[uidx(s)] += 1.0
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -228,29 +233,29 @@ def sparse_step(a, r, s2, m, sb, sm):
         base = (c * m + a) * n_x
         for i in range(n):
             bx = sb.w[i]
-            xb = base + sb.x[i]
-            for o in range(off[xb], off[xb + 1]):
-                x2 = nxt[o]
-                j = sb.nmark[x2]
+            xb = uidx(base + sb.x[i])
+            for o in range(off[xb], off[xb + uidx(1)]):
+                x2 = nxt[uidx(o)]
+                j = sb.nmark[uidx(x2)]
                 if j < 0:
                     j = nn
-                    sb.nx[j] = x2
-                    sb.nw[j] = 0.0
-                    sb.nmark[x2] = j
+                    sb.nx[uidx(j)] = x2
+                    sb.nw[uidx(j)] = 0.0
+                    sb.nmark[uidx(x2)] = j
                     nn += 1
-                v = bx * p[o]
-                sb.nw[j] += v
+                v = bx * p[uidx(o)]
+                sb.nw[uidx(j)] += v
                 total += v
         lam = sb.lam[0] * sm.floor_like[c * m + a]
     else:
         lam = 0.0
     for i in range(n):  # the predicted list becomes the tracked one
-        sb.mark[sb.x[i]] = -1
+        sb.mark[uidx(sb.x[i])] = -1
     for j in range(nn):
         x2 = sb.nx[j]
-        sb.nmark[x2] = -1
+        sb.nmark[uidx(x2)] = -1
         sb.x[j] = x2
-        sb.mark[x2] = j
+        sb.mark[uidx(x2)] = j
     sb.n[0] = nn
     z = total + lam
     eps = sm.eps
