@@ -20,6 +20,7 @@ from fconcepts.learning import LearnerConfig
 from fconcepts.perception import Perception, decision_states
 from fconcepts.reward_scale import reward_scale_warning
 from fconcepts.worlds import heldout as ho
+from fconcepts.worlds import heldout_rules as hr
 
 MODULE = "fconcepts.worlds.heldout"
 ENVS = {"cliffwalking": lambda: gym.make("CliffWalking-v1"),
@@ -175,34 +176,34 @@ def test_an_unknown_sensor_is_refused():
 def test_exact_success_probability_agrees_with_roll_outs(worlds):
     lake, _ = worlds["frozenlake"]
     q = lake.value_iteration(0.9)
-    exact = ho.success_probability(lake, ho.greedy_policy(q))
+    exact = hr.success_probability(lake, hr.greedy_policy(q))
     sampled = greedy_check(lake, np.arange(64), q, n_episodes=20_000, seed=3).success_rate
     assert abs(exact - sampled) < 4 * np.sqrt(exact * (1 - exact) / 20_000)
     assert 0.7 < exact < 0.8
     # the best policy reaches the goal almost surely within the step cap, and never within
     # 13 steps (every move, slipped or not, goes one cell: 14 are needed)
-    assert ho.best_success_probability(lake) > 0.999
-    assert ho.best_success_probability(lake, max_steps=13) == 0.0
+    assert hr.best_success_probability(lake) > 0.999
+    assert hr.best_success_probability(lake, max_steps=13) == 0.0
 
 
 @pytest.mark.parametrize("name", list(BUILDS))
 def test_the_records_learner_is_the_rules(name, worlds):
     world, _ = worlds[name]
     case = getattr(ho, name)
-    assert ho.rule_learner(world) == case.learner
+    assert hr.rule_learner(world) == case.learner
     assert reward_scale_warning(world, case.learner) is None
     assert case.thresholds == cases.get("gridworld").thresholds
-    gamma, success, best = ho.rule_gamma(world)
-    assert gamma == case.learner.gamma and success[gamma] >= best - ho.TOLERANCE
-    assert all(p < best - ho.TOLERANCE for g, p in success.items() if g < gamma)
+    gamma, success, best = hr.rule_gamma(world)
+    assert gamma == case.learner.gamma and success[gamma] >= best - hr.TOLERANCE
+    assert all(p < best - hr.TOLERANCE for g, p in success.items() if g < gamma)
 
 
 def test_the_rule_on_each_world():
     cliff, _ = ho.cliffwalking_case()
-    assert ho.rule_gamma(cliff)[0] == 0.9
+    assert hr.rule_gamma(cliff)[0] == 0.9
     assert ho.cliffwalking.learner == LearnerConfig(gamma=0.9)  # the paper's, but for nothing
     lake, _ = ho.frozenlake_case()
-    gamma, success, best = ho.rule_gamma(lake)
+    gamma, success, best = hr.rule_gamma(lake)
     assert gamma == 0.999 and list(success) == [0.9, 0.95, 0.99, 0.999]
     assert success[0.99] < 0.9 < success[0.999]  # a smaller discount takes the risky way
     # the paper's temperatures warn on the lake (values of at most 1), the rule's do not
@@ -215,14 +216,14 @@ def test_the_rule_on_each_world():
 
 @pytest.mark.parametrize("name", list(BUILDS))
 def test_the_records_source_episodes_are_the_rules(name):
-    outcome = ho.rule_source_episodes(f"{MODULE}:{name}")
+    outcome = hr.rule_source_episodes(f"{MODULE}:{name}")
     assert outcome.source_episodes == getattr(ho, name).source_episodes
     last = outcome.source_episodes
-    passed = outcome.greedy[last] >= outcome.optimal[last] - ho.TOLERANCE
-    assert passed or last == ho.SOURCE_EPISODES[-1]
+    passed = outcome.greedy[last] >= outcome.optimal[last] - hr.TOLERANCE
+    assert passed or last == hr.SOURCE_EPISODES[-1]
     for n in outcome.greedy:
         if n < last:
-            assert outcome.greedy[n] < outcome.optimal[n] - ho.TOLERANCE
+            assert outcome.greedy[n] < outcome.optimal[n] - hr.TOLERANCE
 
 
 # -- held out, through module:name ------------------------------------------------------------
