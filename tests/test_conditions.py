@@ -299,6 +299,31 @@ def test_the_mode_condition_is_smoothing_with_the_posteriors_mode_as_hypothesis(
                               res["localisation-commit-mode/returns"])
 
 
+def test_the_fast_condition_is_the_resting_mode_without_smoothing(grid):
+    """localisation-commit-fast is localisation-commit-mode-lazy without the smoothing pass
+    (every other option the same), and its runs differ."""
+    from dataclasses import fields, replace
+
+    from fconcepts.conditions_base import ConditionParams
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+    names = ("localisation-commit-mode-lazy", "localisation-commit-fast")
+    lazy, fast = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
+                  for n in names)
+    assert lazy.smooth and not fast.smooth
+    assert fast.lazy and fast.commit_mode and fast.commit
+    for f in fields(lazy):
+        if f.name != "smooth":
+            a, b = getattr(lazy, f.name), getattr(fast, f.name)
+            same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
+            assert same, f.name
+    c = cfg.with_(conditions=names, condition_params=ConditionParams())
+    res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
+    assert not np.array_equal(res["localisation-commit-mode-lazy/returns"],
+                              res["localisation-commit-fast/returns"])
+
+
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
     """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
     report says what it stands for and on what it was chosen (SPEC 10)."""

@@ -218,6 +218,9 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: mode as each hypothesis instead of a draw, localisation-commit-mode gives 0.954 and 0.818
 #: (mean 0.886) on the same 200 runs of each case, and is now the alias (its taxi final
 #: performance worse again, -8.1 against -6.2; the grid world's better, -0.0 against -0.7).
+#: (localisation-commit-fast, the same with the resting filter and without smoothing, gives
+#: 0.951 and 0.773, mean 0.862, on the same runs at about 2.5 times the alias's taxi speed:
+#: the alias stays.)
 MAPPING_FREE = "localisation-commit-mode"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
@@ -236,11 +239,11 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
         ("localisation-commit", "localisation-commit-short", "localisation-commit-explore",
          "localisation-commit-start", "localisation-commit-lazy", "localisation-commit-tight",
          "localisation-commit-smooth", "localisation-commit-mode",
-         "localisation-commit-mode-lazy", "mapping-free"),
+         "localisation-commit-mode-lazy", "localisation-commit-fast", "mapping-free"),
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
     "tight_prune": (("localisation-commit-tight", "localisation-commit-smooth",
                      "localisation-commit-mode", "localisation-commit-mode-lazy",
-                     "mapping-free"),
+                     "localisation-commit-fast", "mapping-free"),
                     "development root seed 0 (200 runs of each case) among 0.1, 0.2, 0.3, 0.5, "
                     "0.7 and 1"),
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),

@@ -184,6 +184,12 @@ IDENTIFICATION = (
               lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
                                               start=True, prune=ctx.params.tight_prune,
                                               smooth=True, commit_mode=True, lazy=True)),
+    Condition("localisation-commit-fast", "localisation-commit-mode-lazy without smoothing: "
+              "the posterior's mode as each hypothesis and the resting filter, with no "
+              "backward pass at an episode's end (about 2.5 times the alias's taxi speed)", False,
+              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
+                                              start=True, prune=ctx.params.tight_prune,
+                                              commit_mode=True, lazy=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),
