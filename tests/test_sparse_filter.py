@@ -16,15 +16,17 @@ from hypothesis import strategies as st
 
 from fconcepts import identification as ident
 from fconcepts._kernels import bundles as kb
-from fconcepts._kernels.sparse_filter import (
+from fconcepts._kernels.hypothesis import (
     sparse_carry,
-    sparse_confidence,
     sparse_follow,
     sparse_hypothesis,
-    sparse_model,
     sparse_pick,
-    sparse_resume,
     sparse_sample,
+)
+from fconcepts._kernels.sparse_filter import (
+    sparse_confidence,
+    sparse_model,
+    sparse_resume,
     sparse_start,
     sparse_step,
     sparse_values,

@@ -198,7 +198,7 @@ class IdentInputs(NamedTuple):
     # (fconcepts._kernels.smoothing)
     smooth: bool = False
     # committed hypotheses: the posterior's most believed tracked state instead of a draw
-    # (fconcepts._kernels.sparse_filter.sparse_hypothesis)
+    # (fconcepts._kernels.hypothesis.sparse_hypothesis)
     commit_mode: bool = False
 
 

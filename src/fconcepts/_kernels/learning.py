@@ -21,6 +21,13 @@ from fconcepts._kernels.advice import (
     own_concept,
 )
 from fconcepts._kernels.bundles import Scratch, SparseBelief
+from fconcepts._kernels.hypothesis import (
+    sparse_carry,
+    sparse_commit_values,
+    sparse_follow,
+    sparse_hypothesis,
+    sparse_sample,
+)
 from fconcepts._kernels.identification import (
     IDENT_LOCALISE,
     IDENT_NONE,
@@ -41,14 +48,9 @@ from fconcepts._kernels.smoothing import (
     trail_smooth,
 )
 from fconcepts._kernels.sparse_filter import (
-    sparse_carry,
-    sparse_commit_values,
     sparse_confidence,
-    sparse_follow,
-    sparse_hypothesis,
     sparse_model,
     sparse_resume,
-    sparse_sample,
     sparse_start,
     sparse_step,
     sparse_values,
