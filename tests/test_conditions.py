@@ -275,53 +275,42 @@ def test_smoothing_changes_only_what_later_episodes_read(grid):
         assert not np.array_equal(a, b), f
 
 
-def test_the_mode_condition_is_smoothing_with_the_posteriors_mode_as_hypothesis(grid):
-    """localisation-commit-mode is localisation-commit-smooth with the posterior's mode as
-    each hypothesis (every other option the same), and its runs differ."""
+def _one_option_apart(grid, names, option):
+    """The identifications of the two conditions ``names`` (on the grid world's first run)
+    after checking that they differ in ``option`` only, and that their runs differ."""
     from dataclasses import fields, replace
 
     from fconcepts.conditions_base import ConditionParams
     from fconcepts.experiments import run_one
 
     cfg, ctx, run_seeds = grid
-    names = ("localisation-commit-smooth", "localisation-commit-mode")
-    smooth, mode = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
-                    for n in names)
-    assert mode.commit_mode and not smooth.commit_mode
-    for f in fields(smooth):
-        if f.name != "commit_mode":
-            a, b = getattr(smooth, f.name), getattr(mode, f.name)
-            same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
-            assert same, f.name
+    first, second = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
+                     for n in names)
+    for f in fields(first):
+        a, b = getattr(first, f.name), getattr(second, f.name)
+        same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
+        assert same == (f.name != option), f.name
     c = cfg.with_(conditions=names, condition_params=ConditionParams())
     res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
-    assert not np.array_equal(res["localisation-commit-smooth/returns"],
-                              res["localisation-commit-mode/returns"])
+    assert not np.array_equal(res[f"{names[0]}/returns"], res[f"{names[1]}/returns"])
+    return first, second
+
+
+def test_the_mode_condition_is_smoothing_with_the_posteriors_mode_as_hypothesis(grid):
+    """localisation-commit-mode is localisation-commit-smooth with the posterior's mode as
+    each hypothesis (every other option the same), and its runs differ."""
+    smooth, mode = _one_option_apart(
+        grid, ("localisation-commit-smooth", "localisation-commit-mode"), "commit_mode")
+    assert mode.commit_mode and not smooth.commit_mode
 
 
 def test_the_fast_condition_is_the_resting_mode_without_smoothing(grid):
     """localisation-commit-fast is localisation-commit-mode-lazy without the smoothing pass
     (every other option the same), and its runs differ."""
-    from dataclasses import fields, replace
-
-    from fconcepts.conditions_base import ConditionParams
-    from fconcepts.experiments import run_one
-
-    cfg, ctx, run_seeds = grid
-    names = ("localisation-commit-mode-lazy", "localisation-commit-fast")
-    lazy, fast = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
-                  for n in names)
+    lazy, fast = _one_option_apart(
+        grid, ("localisation-commit-mode-lazy", "localisation-commit-fast"), "smooth")
     assert lazy.smooth and not fast.smooth
     assert fast.lazy and fast.commit_mode and fast.commit
-    for f in fields(lazy):
-        if f.name != "smooth":
-            a, b = getattr(lazy, f.name), getattr(fast, f.name)
-            same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
-            assert same, f.name
-    c = cfg.with_(conditions=names, condition_params=ConditionParams())
-    res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
-    assert not np.array_equal(res["localisation-commit-mode-lazy/returns"],
-                              res["localisation-commit-fast/returns"])
 
 
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):

@@ -101,6 +101,13 @@ def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, f
     return RunSetup(_unit_top(ctx), p)
 
 
+def _tight(ctx, seed, **options):
+    """localisation-commit-tight's run (committed hypotheses, the start-state prior, the sparse
+    filter pruning at ``tight_prune``), with more of :func:`_localisation`'s options."""
+    return _localisation(ctx, seed, sparse=True, commit=True, start=True,
+                         prune=ctx.params.tight_prune, **options)
+
+
 def _model_matching(ctx, seed):
     pr = ctx.params
     mm = _cached(ctx, "model-matching", lambda: ident.model_matching(
@@ -164,32 +171,23 @@ IDENTIFICATION = (
     Condition("localisation-commit-tight", "localisation-commit-start whose sparse filter "
               "prunes a tracked state below `tight_prune` (0.3) of the uniform share instead "
               "of a tenth", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              start=True, prune=ctx.params.tight_prune)),
+              lambda ctx, seed: _tight(ctx, seed)),
     Condition("localisation-commit-smooth", "localisation-commit-tight whose soft counts are "
               "smoothed at each episode's end (a backward pass through the source's model), so "
               "that what a pickup or a dropoff reveals reaches the ids visited before it", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              start=True, prune=ctx.params.tight_prune,
-                                              smooth=True)),
+              lambda ctx, seed: _tight(ctx, seed, smooth=True)),
     Condition("localisation-commit-mode", "localisation-commit-smooth whose hypothesis, at an "
               "episode's start and when the filter rules the last one out, is the posterior's "
               "most believed tracked state instead of a draw from it", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              start=True, prune=ctx.params.tight_prune,
-                                              smooth=True, commit_mode=True)),
+              lambda ctx, seed: _tight(ctx, seed, smooth=True, commit_mode=True)),
     Condition("localisation-commit-mode-lazy", "localisation-commit-mode whose filter rests "
               "while the target is in an id whose advice has ended, as "
               "localisation-commit-lazy's", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              start=True, prune=ctx.params.tight_prune,
-                                              smooth=True, commit_mode=True, lazy=True)),
+              lambda ctx, seed: _tight(ctx, seed, smooth=True, commit_mode=True, lazy=True)),
     Condition("localisation-commit-fast", "localisation-commit-mode-lazy without smoothing: "
               "the posterior's mode as each hypothesis and the resting filter, with no "
               "backward pass at an episode's end (about 2.5 times the alias's taxi speed)", False,
-              lambda ctx, seed: _localisation(ctx, seed, sparse=True, commit=True,
-                                              start=True, prune=ctx.params.tight_prune,
-                                              commit_mode=True, lazy=True)),
+              lambda ctx, seed: _tight(ctx, seed, commit_mode=True, lazy=True)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),
