@@ -34,19 +34,20 @@ plus a *floor* of mass ``lam`` shaped like the prior:
   the target is advised, so while the target is in an id whose advice has ended the filter
   rests. The committed hypothesis is then carried by the source's model alone
   (:func:`~fconcepts._kernels.hypothesis.sparse_carry`: its most probable successor of the
-  reward's class), and when the
-  target reaches an id that is still advised the filter resumes from it
-  (:func:`sparse_resume`: ``1 - eps`` on the carried hypothesis, ``eps`` in the floor, as an
-  episode's start). The ids whose advice has ended get no more soft counts.
+  reward's class), and when the target reaches an id that is still advised the filter
+  resumes from it (:func:`sparse_resume`: ``1 - eps`` on the carried hypothesis, ``eps`` in
+  the floor, as an episode's start). The ids whose advice has ended get no more soft counts.
 
 So a concentrated posterior costs a few states a step, and a broad one what the dense filter
 costs. Requires ``kappa = 1`` (the closed form) and the model split by reward. The plain
-Python version it is tested against is :class:`fconcepts.reference_identification.SparseFilter`.
+Python version it is tested against is :class:`fconcepts.reference_sparse.SparseFilter`.
 What is drawn or committed from the belief (a source state, the committed hypothesis and its
 steps) is in :mod:`fconcepts._kernels.hypothesis`.
+
 Indices known to be non-negative (list places, source states, model rows) are unsigned
 (:data:`uidx`), so that numba leaves out its code for a negative index (counted from the
-end): a filter step about 1.3 times faster, with the same numbers (``benchmarks/RESULTS.md``).
+end): runs with the filter about 1.3 times faster, with the same numbers
+(``benchmarks/RESULTS.md``).
 """
 
 from typing import NamedTuple
