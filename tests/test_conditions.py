@@ -313,6 +313,60 @@ def test_the_fast_condition_is_the_resting_mode_without_smoothing(grid):
     assert fast.lazy and fast.commit_mode and fast.commit
 
 
+def test_the_budget_condition_is_the_fast_one_with_its_own_three_constants(grid):
+    """localisation-commit-budget is localisation-commit-fast with ``budget_c0``,
+    ``budget_eps`` and ``budget_expand`` in place of ``commit_c0``, ``localisation_eps`` and
+    ``localisation_expand``: with those three set to its own it runs localisation-commit-fast's
+    arrays bit for bit; with the defaults it runs otherwise; and it reads only its own three."""
+    from dataclasses import fields, replace
+
+    from fconcepts.conditions_base import ConditionParams
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+    names = ("localisation-commit-fast", "localisation-commit-budget")
+
+    def runs(**params):
+        c = cfg.with_(conditions=names, condition_params=ConditionParams(**params))
+        c_ctx = replace(ctx, params=c.condition_params)
+        ident = [CONDITIONS[n].setup(c_ctx, run_seeds[0]).transfer.identification
+                 for n in names]
+        return run_one(c, c_ctx, run_seeds[0]), ident
+
+    base, (fast, budget) = runs()
+    assert (budget.c0, budget.eps, budget.sp_expand) == (3000.0, 0.03, 0.9)
+    assert (fast.c0, fast.eps, fast.sp_expand) == (1e4, 0.05, 0.5)
+    for f in fields(fast):
+        a, b = getattr(fast, f.name), getattr(budget, f.name)
+        same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
+        assert same == (f.name not in ("c0", "eps", "sp_expand")), f.name
+    assert not np.array_equal(base["localisation-commit-fast/returns"],
+                              base["localisation-commit-budget/returns"])
+    same, _ = runs(commit_c0=3000.0, localisation_eps=0.03, localisation_expand=0.9)
+    for f in ("returns", "lengths", "advised", "greedy_return"):
+        np.testing.assert_array_equal(same[f"localisation-commit-fast/{f}"],
+                                      base[f"localisation-commit-budget/{f}"])
+    moved, (_, own) = runs(budget_c0=30.0, budget_eps=0.2, budget_expand=0.6)
+    assert (own.c0, own.eps, own.sp_expand) == (30.0, 0.2, 0.6)
+    np.testing.assert_array_equal(moved["localisation-commit-fast/returns"],
+                                  base["localisation-commit-fast/returns"])
+    assert not np.array_equal(moved["localisation-commit-budget/returns"],
+                              base["localisation-commit-budget/returns"])
+
+
+@pytest.mark.parametrize("bad", [{"budget_c0": 0.0}, {"budget_eps": 0.0}, {"budget_eps": 0.95},
+                                 {"budget_expand": 1.0}, {"budget_eps": 0.5,
+                                                          "budget_expand": 0.4}])
+def test_the_budget_constants_are_checked(bad):
+    """A budget constant out of its range is refused with the rule it breaks and the values."""
+    from fconcepts.conditions_base import ConditionParams
+    from fconcepts.errors import InputError
+
+    with pytest.raises(InputError, match="budget_c0 > 0 and 0 < budget_eps < budget_expand "
+                                             "< 1, got budget_c0 = "):
+        ConditionParams(**bad)
+
+
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
     """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
     report says what it stands for and on what it was chosen (SPEC 10)."""

@@ -225,6 +225,7 @@ REQUIRED = {  # what the run of a condition must do, beyond being advised if it 
     "localisation-commit-mode": {"committed", "start-prior", "smoothed"},
     "localisation-commit-mode-lazy": {"committed", "start-prior", "smoothed", "rested"},
     "localisation-commit-fast": {"committed", "start-prior", "rested"},
+    "localisation-commit-budget": {"committed", "start-prior", "rested"},
 }
 VARIANTS = {
     **{name: (CONDITIONS[name].setup, REQUIRED.get(name, set())) for name in CONDITIONS},

@@ -221,6 +221,10 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
 #: (localisation-commit-fast, the same with the resting filter and without smoothing, gives
 #: 0.951 and 0.773, mean 0.862, on the same runs at about 2.5 times the alias's taxi speed:
 #: the alias stays.)
+#: (localisation-commit-budget, stop 29, the largest jumpstart found at no less than 0.275 of
+#: none's taxi steps per second: 0.955 and 0.691, mean 0.823, at 0.277 of none's taxi speed
+#: against the alias's 0.082, on the same runs; round 3's rule looks at the jumpstart only,
+#: so the alias stays: docs/identification.md, "The speed budget".)
 MAPPING_FREE = "localisation-commit-mode"
 CONDITIONS["mapping-free"] = Condition(
     "mapping-free", f"alias of `{MAPPING_FREE}`, the project's best mapping-free condition "
@@ -243,9 +247,14 @@ CHOSEN: dict[str, tuple[tuple[str, ...], str]] = {
         "development root seed 0 (200 taxi runs) among 300, 1000, 3000, 1e4, 1e5 and 1e6"),
     "tight_prune": (("localisation-commit-tight", "localisation-commit-smooth",
                      "localisation-commit-mode", "localisation-commit-mode-lazy",
-                     "localisation-commit-fast", "mapping-free"),
+                     "localisation-commit-fast", "localisation-commit-budget", "mapping-free"),
                     "development root seed 0 (200 runs of each case) among 0.1, 0.2, 0.3, 0.5, "
                     "0.7 and 1"),
+    **{param: (("localisation-commit-budget",),
+                "development root seed 0 (200 runs of each case), with the other two, among c0 "
+                "1000, 2000, 3000 and 1e4, eps 0.05 and 0.03 and expand 0.7, 0.8 and 0.9: the "
+                "largest mean jumpstart ratio at no less than 0.275 of none's taxi speed")
+       for param in ("budget_c0", "budget_eps", "budget_expand")},
     "short_advice": (("localisation-short", "oracle-state-short", "localisation-commit-short"),
                      "development root seed 0 (200 runs) among 5, 8, 10 and H"),
 }

@@ -58,6 +58,13 @@ class ConditionParams:
         localisation-commit-tight and -smooth: their sparse filter's pruning share, in place of
         ``localisation_prune`` (times the uniform share; chosen on development root seed 0
         among 0.1, 0.2, 0.3, 0.5, 0.7 and 1; docs/identification.md, round 3).
+    budget_c0, budget_eps, budget_expand : float
+        localisation-commit-budget: its emission's pseudo-count, its filter's mixing share and
+        its expansion share, in place of ``commit_c0``, ``localisation_eps`` and
+        ``localisation_expand`` (chosen together on development root seed 0, 200 runs of each
+        case, among c0 1000, 2000, 3000 and 1e4, eps 0.05 and 0.03, expand 0.7, 0.8 and 0.9:
+        the largest mean jumpstart share among the filters at no less than 0.275 of
+        ``none``'s taxi steps per second; docs/identification.md, "The speed budget").
     short_advice : int
         localisation-short: advise while a state's most-tried action has fewer visits than
         this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
@@ -89,6 +96,9 @@ class ConditionParams:
     commit_c0: float = 1e4
     tight_prune: float = 0.3
     localisation_expand: float = _default(ident.localisation, "expand")
+    budget_c0: float = 3000.0
+    budget_eps: float = 0.03
+    budget_expand: float = 0.9
     short_advice: int = 5
     signature_level: int = _default(ident.signature_identification, "level")
     signature_noise: float = _default(ident.signature_identification, "noise_var")
@@ -107,6 +117,10 @@ class ConditionParams:
                 "localisation_c0, commit_c0 and localisation_kappa must be > 0")
         require(self.bisimulation_tol > 0.0, "bisimulation_tol must be > 0")
         require(self.tight_prune >= 0.0, f"tight_prune must be >= 0, got {self.tight_prune}")
+        require(self.budget_c0 > 0.0 and 0.0 < self.budget_eps < self.budget_expand < 1.0,
+                "localisation-commit-budget needs budget_c0 > 0 and 0 < budget_eps < "
+                f"budget_expand < 1, got budget_c0 = {self.budget_c0}, budget_eps = "
+                f"{self.budget_eps}, budget_expand = {self.budget_expand}")
         for name in ("short_advice", "signature_level", "model_level", "bisimulation_max_iter"):
             v = getattr(self, name)
             require(isinstance(v, int | np.integer) and v >= 1,

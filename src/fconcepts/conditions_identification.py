@@ -73,19 +73,22 @@ def _reward_signature(ctx, seed, handover="off"):
 
 def _localisation(ctx, seed, handover="off", advise_visits=None, sample=False, fade=False,
                   gate=0.0, true_state=False, sparse=False, commit=False, start=False,
-                  truth="source", lazy=False, prune=None, smooth=False, commit_mode=False):
+                  truth="source", lazy=False, prune=None, smooth=False, commit_mode=False,
+                  c0=None, eps=None, expand=None):
     pr = ctx.params
     prune = pr.localisation_prune if prune is None else prune  # the sparse filter's share
+    c0 = (pr.commit_c0 if commit else pr.localisation_c0) if c0 is None else c0
+    eps = pr.localisation_eps if eps is None else eps
+    expand = pr.localisation_expand if expand is None else expand
     key = (f"localisation-{sample}-{gate}-{true_state}-{sparse}-{commit}-{start}-{truth}"
            f"{'-lazy' if lazy else ''}-{prune}{'-smooth' if smooth else ''}"
-           f"{'-mode' if commit_mode else ''}")
+           f"{'-mode' if commit_mode else ''}-{c0}-{eps}-{expand}")
 
     def make():
-        loc = ident.localisation(_model(ctx), ctx.source_Q, eps=pr.localisation_eps,
-                                 c0=pr.commit_c0 if commit else pr.localisation_c0,
+        loc = ident.localisation(_model(ctx), ctx.source_Q, eps=eps, c0=c0,
                                  kappa=pr.localisation_kappa,
                                  sample=sample, gate=gate, sparse=sparse,
-                                 prune=prune, expand=pr.localisation_expand,
+                                 prune=prune, expand=expand,
                                  commit=commit, start=start, lazy=lazy, smooth=smooth,
                                  commit_mode=commit_mode)
         if not true_state:
@@ -188,6 +191,13 @@ IDENTIFICATION = (
               "the posterior's mode as each hypothesis and the resting filter, with no "
               "backward pass at an episode's end (about 2.5 times the alias's taxi speed)", False,
               lambda ctx, seed: _tight(ctx, seed, commit_mode=True, lazy=True)),
+    Condition("localisation-commit-budget", "localisation-commit-fast with its own emission "
+              "pseudo-count, mixing and expansion shares (`budget_c0` 3000, `budget_eps` 0.03, "
+              "`budget_expand` 0.9): the largest jumpstart found within goal 5's speed budget "
+              "(0.25 of none's taxi steps per second, with a tenth's margin)", False,
+              lambda ctx, seed: _tight(ctx, seed, commit_mode=True, lazy=True,
+                                       c0=ctx.params.budget_c0, eps=ctx.params.budget_eps,
+                                       expand=ctx.params.budget_expand)),
     Condition("model-matching", "localisation's filter over the abstract model of the "
               "level-1 concepts (their pooled dynamics and rewards) instead of the source's "
               "states; advice = the believed concepts' mean source Q", False, _model_matching),
