@@ -367,6 +367,54 @@ def test_the_budget_constants_are_checked(bad):
         ConditionParams(**bad)
 
 
+def _same(a, b) -> bool:
+    """Whether two set-ups (or their parts) are the same: dataclasses field by field, arrays
+    by value, anything else by identity or equality."""
+    from dataclasses import fields, is_dataclass
+
+    if a is b:
+        return True
+    if is_dataclass(a) and type(a) is type(b):
+        return all(_same(getattr(a, f.name), getattr(b, f.name)) for f in fields(a))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape
+                and np.array_equal(a, b))
+    if isinstance(a, tuple | list) and type(a) is type(b):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+# a valid value other than the default, for each parameter the reports name as chosen
+_PERTURBED = {"localisation_c0": 77.0, "commit_c0": 77.0, "tight_prune": 0.77,
+              "budget_c0": 77.0, "budget_eps": 0.07, "budget_expand": 0.77, "short_advice": 7}
+
+
+def test_the_chosen_parameters_name_the_conditions_that_depend_on_them(grid):
+    """The reports say which conditions use each chosen parameter (conditions.CHOSEN, SPEC
+    10): every condition listed sets up otherwise when the parameter changes, and every other
+    condition whose set-up reads it (as oracle-state's filter keeps the c0 it never uses)
+    runs the same arrays bit for bit."""
+    from dataclasses import replace
+
+    from fconcepts.conditions import CHOSEN
+    from fconcepts.experiments import run_one
+
+    cfg, ctx, run_seeds = grid
+    assert set(_PERTURBED) == set(CHOSEN)
+    seed = run_seeds[0]
+    base = {n: CONDITIONS[n].setup(ctx, seed) for n in CONDITIONS}
+    for param, (conds, _) in CHOSEN.items():
+        moved = replace(ctx, params=replace(ctx.params, **{param: _PERTURBED[param]}))
+        readers = {n for n in CONDITIONS if not _same(base[n], CONDITIONS[n].setup(moved, seed))}
+        assert set(conds) <= readers, (param, set(conds) - readers)
+        others = tuple(sorted(readers - set(conds)))
+        if others:
+            c = cfg.with_(conditions=others)
+            a, b = run_one(c, ctx, seed), run_one(c, moved, seed)
+            for key in a:
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{param}: {key}")
+
+
 def test_mapping_free_is_an_alias_of_the_chosen_condition_and_says_so(tmp_path):
     """`mapping-free` runs exactly its chosen condition (the same arrays, run by run), and the
     report says what it stands for and on what it was chosen (SPEC 10)."""
