@@ -253,7 +253,7 @@ def test_docs_frozenlake_case(user_module, tmp_path, capsys):
 
 def test_report_of_a_case_without_paper_numbers_or_picture(user_module, tmp_path):
     """No paper numbers: "not reported" columns; no drawing: no map.png; no 3-D figures."""
-    from fconcepts.experiments import GreedyCheck
+    from fconcepts.evaluation import GreedyCheck
     from fconcepts.functional import points_from_qtable
     from fconcepts.hierarchy import Hierarchy
     from fconcepts.learning import LearnerConfig

@@ -15,7 +15,7 @@ import pytest
 
 from fconcepts import cases
 from fconcepts.cli import main
-from fconcepts.experiments import greedy_check
+from fconcepts.evaluation import greedy_check
 from fconcepts.learning import LearnerConfig
 from fconcepts.perception import Perception, decision_states
 from fconcepts.reward_scale import reward_scale_warning

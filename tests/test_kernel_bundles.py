@@ -56,7 +56,7 @@ def test_borrowed_bundles_leak_nothing():
         from numba.core.runtime import rtsys
         from fconcepts.identification import SourceModel, localisation
         from fconcepts.learning import QLearner, learn
-        from fconcepts.experiments import greedy_check
+        from fconcepts.evaluation import greedy_check
         from fconcepts.transfer import PolicyReuse, TransferPolicy
         from fconcepts.worlds import FiniteWorld
         from fconcepts.hierarchy import HierarchyArrays as A

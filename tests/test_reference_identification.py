@@ -25,11 +25,11 @@ from fconcepts import identification as ident
 from fconcepts import reference_identification as ri
 from fconcepts.conditions import CONDITIONS
 from fconcepts.conditions_base import CaseContext, ConditionParams, RunSetup
+from fconcepts.evaluation import optimal_actions
 from fconcepts.experiments import (
     ProtocolConfig,
     case_context,
     make_case,
-    optimal_actions,
     seeds,
     train_source,
 )

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from fconcepts.errors import InputError
-from fconcepts.experiments import ProtocolConfig, greedy_check, make_case, train_source
+from fconcepts.evaluation import greedy_check
+from fconcepts.experiments import ProtocolConfig, make_case, train_source
 from fconcepts.learning import QLearner
 from fconcepts.worlds import FiniteWorld, make_world
 from fconcepts.worlds import taxi as tx

@@ -16,14 +16,14 @@ from typing import Any
 import numpy as np
 
 from fconcepts import cases, seeding
-from fconcepts._kernels.evaluation import greedy_rollouts
 from fconcepts.clustering import ALGORITHMS, CONCEPT_UNCERTAINTIES, ORDERS
 from fconcepts.conditions import CHOSEN, CONDITIONS, MAPPING_FREE
 from fconcepts.conditions_base import CaseContext, ConditionParams
 from fconcepts.errors import require
+from fconcepts.evaluation import GreedyCheck, greedy_check, optimal_actions  # noqa: F401 (API)
 from fconcepts.functional import points_from_qtable
 from fconcepts.hierarchy import ACTION_VALUES, Hierarchy, check_thresholds
-from fconcepts.learning import LearnerConfig, QLearner, rng_state, sensor_bundle, world_bundle
+from fconcepts.learning import LearnerConfig, QLearner
 from fconcepts.perception import Perception
 from fconcepts.seeding import Seeds
 from fconcepts.source_model import SourceModel
@@ -273,35 +273,6 @@ def seeds(cfg: ProtocolConfig) -> tuple[np.random.SeedSequence, list[np.random.S
 
 
 @dataclass
-class GreedyCheck:
-    """How good a greedy policy is: success rate and mean return over sampled episodes.
-
-    ``success_rate`` is the fraction of episodes that reached the goal by the world's success
-    predicate (``FiniteWorld.success_rule`` says what it is; any terminal state where the world
-    gives none); an episode that ends elsewhere or is cut at the step cap is no success.
-    """
-
-    success_rate: float
-    mean_return: float
-    mean_length: float
-    episodes: int
-
-
-def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
-                 n_episodes: int = 2000, seed: int | np.random.SeedSequence = 0,
-                 max_steps: int = 1000) -> GreedyCheck:
-    """Roll out ``argmax Q`` from the start distribution (wraps the ``greedy_rollouts`` kernel);
-    success is the world's success predicate (:attr:`FiniteWorld.success_outcomes`)."""
-    ret = np.zeros(n_episodes)
-    length = np.zeros(n_episodes, np.int64)
-    ok = np.zeros(n_episodes, np.bool_)
-    greedy_rollouts(world_bundle(world), sensor_bundle(percept),
-                    np.ascontiguousarray(Q, dtype=np.float64), n_episodes, max_steps,
-                    rng_state(seed), ret, length, ok)
-    return GreedyCheck(float(ok.mean()), float(ret.mean()), float(length.mean()), n_episodes)
-
-
-@dataclass
 class Source:
     """The trained source agent, its convergence check and its concept hierarchy.
 
@@ -358,15 +329,6 @@ def train_source(cfg: ProtocolConfig, world: FiniteWorld,
              cfg.source_episodes, greedy.success_rate, points.n_points, hierarchy.n_levels)
     return Source(res.Q, res.U, res.C, res.returns, res.n_cut, greedy, optimal,
                   points.n_points, points.n_dropped, hierarchy, model, int(res.lengths.sum()))
-
-
-def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.ndarray:
-    """Optimal actions of every world state by value iteration, shape (S, m) bool.
-
-    For measurement only (advice quality); no agent ever reads it.
-    """
-    q = world.value_iteration(gamma)
-    return q >= q.max(axis=1, keepdims=True) - tol
 
 
 # per-run outputs: the learner's (fields of its LearningResult), then the final greedy check's

@@ -29,13 +29,13 @@ import numpy as np
 from fconcepts import cases, provenance
 from fconcepts.conditions import not_applicable
 from fconcepts.errors import InputError, require
+from fconcepts.evaluation import optimal_actions
 from fconcepts.experiments import (
     RUN_FIELDS,
     ProtocolConfig,
     Source,
     case_context,
     make_case,
-    optimal_actions,
     run_one,
     train_source,
 )

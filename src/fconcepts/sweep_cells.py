@@ -25,13 +25,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fconcepts import provenance
+from fconcepts.evaluation import optimal_actions
 from fconcepts.experiments import (
     RUN_FIELDS,
     ProtocolConfig,
     Source,
     case_context,
     make_case,
-    optimal_actions,
     run_one,
     train_source,
 )
