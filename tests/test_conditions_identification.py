@@ -9,24 +9,29 @@ from fconcepts.cli import main
 from fconcepts.conditions import CONDITIONS
 
 
-def test_the_tight_filter_is_commit_start_with_its_own_pruning_share(grid):
-    """localisation-commit-tight prunes at ``tight_prune`` (not ``localisation_prune``) times
-    the uniform share; at the same share it runs localisation-commit-start's arrays bit for
-    bit, and at its own share it prunes more and so runs otherwise."""
+def _runs_with(grid, names, **params):
+    """Run 0 of the conditions ``names`` on the grid world with the condition parameters
+    ``params`` (the defaults for the rest), and their identifications."""
     from dataclasses import replace
 
     from fconcepts.conditions_base import ConditionParams
     from fconcepts.experiments import run_one
 
     cfg, ctx, run_seeds = grid
+    c = cfg.with_(conditions=names, condition_params=ConditionParams(**params))
+    c_ctx = replace(ctx, params=c.condition_params)
+    ident = [CONDITIONS[n].setup(c_ctx, run_seeds[0]).transfer.identification for n in names]
+    return run_one(c, c_ctx, run_seeds[0]), ident
+
+
+def test_the_tight_filter_is_commit_start_with_its_own_pruning_share(grid):
+    """localisation-commit-tight prunes at ``tight_prune`` (not ``localisation_prune``) times
+    the uniform share; at the same share it runs localisation-commit-start's arrays bit for
+    bit, and at its own share it prunes more and so runs otherwise."""
     names = ("localisation-commit-start", "localisation-commit-tight")
 
     def runs(**params):
-        c = cfg.with_(conditions=names, condition_params=ConditionParams(**params))
-        c_ctx = replace(ctx, params=c.condition_params)
-        ident = [CONDITIONS[n].setup(c_ctx, run_seeds[0]).transfer.identification
-                 for n in names]
-        return run_one(c, c_ctx, run_seeds[0]), ident
+        return _runs_with(grid, names, **params)
 
     same, (start, tight) = runs(tight_prune=0.1)
     support = int(np.count_nonzero(tight.prior))
@@ -112,20 +117,12 @@ def test_the_budget_condition_is_the_fast_one_with_its_own_three_constants(grid)
     ``budget_eps`` and ``budget_expand`` in place of ``commit_c0``, ``localisation_eps`` and
     ``localisation_expand``: with those three set to its own it runs localisation-commit-fast's
     arrays bit for bit; with the defaults it runs otherwise; and it reads only its own three."""
-    from dataclasses import fields, replace
+    from dataclasses import fields
 
-    from fconcepts.conditions_base import ConditionParams
-    from fconcepts.experiments import run_one
-
-    cfg, ctx, run_seeds = grid
     names = ("localisation-commit-fast", "localisation-commit-budget")
 
     def runs(**params):
-        c = cfg.with_(conditions=names, condition_params=ConditionParams(**params))
-        c_ctx = replace(ctx, params=c.condition_params)
-        ident = [CONDITIONS[n].setup(c_ctx, run_seeds[0]).transfer.identification
-                 for n in names]
-        return run_one(c, c_ctx, run_seeds[0]), ident
+        return _runs_with(grid, names, **params)
 
     base, (fast, budget) = runs()
     assert (budget.c0, budget.eps, budget.sp_expand) == (3000.0, 0.03, 0.9)
