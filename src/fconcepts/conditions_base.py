@@ -58,13 +58,18 @@ class ConditionParams:
         localisation-commit-tight and -smooth: their sparse filter's pruning share, in place of
         ``localisation_prune`` (times the uniform share; chosen on development root seed 0
         among 0.1, 0.2, 0.3, 0.5, 0.7 and 1; docs/identification.md, round 3).
-    budget_c0, budget_eps, budget_expand : float
-        localisation-commit-budget: its emission's pseudo-count, its filter's mixing share and
-        its expansion share, in place of ``commit_c0``, ``localisation_eps`` and
-        ``localisation_expand`` (chosen together on development root seed 0, 200 runs of each
-        case, among c0 1000, 2000, 3000 and 1e4, eps 0.05 and 0.03, expand 0.7, 0.8 and 0.9:
-        the largest mean jumpstart share among the filters at no less than 0.275 of
-        ``none``'s taxi steps per second; docs/identification.md, "The speed budget").
+    budget_c0 : float
+        localisation-commit-budget: its emission's pseudo-count, in place of ``commit_c0``
+        (chosen with ``budget_eps`` and ``budget_expand`` on development root seed 0, 200 runs
+        of each case, among 1000, 2000, 3000 and 1e4: the largest mean jumpstart share among
+        the filters at no less than 0.275 of ``none``'s taxi steps per second;
+        docs/identification.md, "The speed budget").
+    budget_eps : float
+        localisation-commit-budget: its filter's mixing share, in place of
+        ``localisation_eps`` (chosen with ``budget_c0`` among 0.05 and 0.03).
+    budget_expand : float
+        localisation-commit-budget: its filter's expansion share, in place of
+        ``localisation_expand`` (chosen with ``budget_c0`` among 0.7, 0.8 and 0.9).
     short_advice : int
         localisation-short: advise while a state's most-tried action has fewer visits than
         this (chosen on root seed 0 among 5, 8, 10 and H; docs/identification.md).
