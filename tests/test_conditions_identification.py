@@ -55,17 +55,8 @@ def test_smoothing_changes_only_what_later_episodes_read(grid):
     """localisation-commit-smooth is localisation-commit-tight whose counts are smoothed at
     each episode's end: the first episode, which reads no smoothed count, is tight's step for
     step (returns, lengths, advised steps), and the run then goes its own way."""
-    from dataclasses import replace
-
-    from fconcepts.conditions_base import ConditionParams
-    from fconcepts.experiments import run_one
-
-    cfg, ctx, run_seeds = grid
-    names = ("localisation-commit-tight", "localisation-commit-smooth")
-    c = cfg.with_(conditions=names, condition_params=ConditionParams())
-    res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
-    tight, smooth = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
-                     for n in names)
+    res, (tight, smooth) = _runs_with(
+        grid, ("localisation-commit-tight", "localisation-commit-smooth"))
     assert smooth.smooth and not tight.smooth
     assert smooth.pruning_share() == tight.pruning_share()
     for f in ("returns", "lengths", "advised"):
@@ -74,31 +65,23 @@ def test_smoothing_changes_only_what_later_episodes_read(grid):
         assert not np.array_equal(a, b), f
 
 
-def _one_option_apart(grid, names, option):
-    """The identifications of the two conditions ``names`` (on the grid world's first run)
-    after checking that they differ in ``option`` only, and that their runs differ."""
-    from dataclasses import fields, replace
+def _options_apart(grid, names, *options):
+    """Run 0 of the two conditions ``names`` (default parameters) and their identifications,
+    after checking that these differ in ``options`` only, and that the runs differ."""
+    from dataclasses import fields
 
-    from fconcepts.conditions_base import ConditionParams
-    from fconcepts.experiments import run_one
-
-    cfg, ctx, run_seeds = grid
-    first, second = (CONDITIONS[n].setup(ctx, run_seeds[0]).transfer.identification
-                     for n in names)
+    res, (first, second) = _runs_with(grid, names)
     for f in fields(first):
-        a, b = getattr(first, f.name), getattr(second, f.name)
-        same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
-        assert same == (f.name != option), f.name
-    c = cfg.with_(conditions=names, condition_params=ConditionParams())
-    res = run_one(c, replace(ctx, params=c.condition_params), run_seeds[0])
+        same = _same(getattr(first, f.name), getattr(second, f.name))
+        assert same == (f.name not in options), f.name
     assert not np.array_equal(res[f"{names[0]}/returns"], res[f"{names[1]}/returns"])
-    return first, second
+    return res, first, second
 
 
 def test_the_mode_condition_is_smoothing_with_the_posteriors_mode_as_hypothesis(grid):
     """localisation-commit-mode is localisation-commit-smooth with the posterior's mode as
     each hypothesis (every other option the same), and its runs differ."""
-    smooth, mode = _one_option_apart(
+    _, smooth, mode = _options_apart(
         grid, ("localisation-commit-smooth", "localisation-commit-mode"), "commit_mode")
     assert mode.commit_mode and not smooth.commit_mode
 
@@ -106,7 +89,7 @@ def test_the_mode_condition_is_smoothing_with_the_posteriors_mode_as_hypothesis(
 def test_the_fast_condition_is_the_resting_mode_without_smoothing(grid):
     """localisation-commit-fast is localisation-commit-mode-lazy without the smoothing pass
     (every other option the same), and its runs differ."""
-    lazy, fast = _one_option_apart(
+    _, lazy, fast = _options_apart(
         grid, ("localisation-commit-mode-lazy", "localisation-commit-fast"), "smooth")
     assert lazy.smooth and not fast.smooth
     assert fast.lazy and fast.commit_mode and fast.commit
@@ -117,22 +100,14 @@ def test_the_budget_condition_is_the_fast_one_with_its_own_three_constants(grid)
     ``budget_eps`` and ``budget_expand`` in place of ``commit_c0``, ``localisation_eps`` and
     ``localisation_expand``: with those three set to its own it runs localisation-commit-fast's
     arrays bit for bit; with the defaults it runs otherwise; and it reads only its own three."""
-    from dataclasses import fields
-
     names = ("localisation-commit-fast", "localisation-commit-budget")
 
     def runs(**params):
         return _runs_with(grid, names, **params)
 
-    base, (fast, budget) = runs()
+    base, fast, budget = _options_apart(grid, names, "c0", "eps", "sp_expand")
     assert (budget.c0, budget.eps, budget.sp_expand) == (3000.0, 0.03, 0.9)
     assert (fast.c0, fast.eps, fast.sp_expand) == (1e4, 0.05, 0.5)
-    for f in fields(fast):
-        a, b = getattr(fast, f.name), getattr(budget, f.name)
-        same = a is b or (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b)
-        assert same == (f.name not in ("c0", "eps", "sp_expand")), f.name
-    assert not np.array_equal(base["localisation-commit-fast/returns"],
-                              base["localisation-commit-budget/returns"])
     same, _ = runs(commit_c0=3000.0, localisation_eps=0.03, localisation_expand=0.9)
     for f in ("returns", "lengths", "advised", "greedy_return"):
         np.testing.assert_array_equal(same[f"localisation-commit-fast/{f}"],

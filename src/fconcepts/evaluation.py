@@ -45,7 +45,6 @@ def greedy_check(world: FiniteWorld, percept: np.ndarray, Q: np.ndarray,
     return GreedyCheck(float(ok.mean()), float(ret.mean()), float(length.mean()), n_episodes)
 
 
-
 def optimal_actions(world: FiniteWorld, gamma: float, tol: float = 1e-6) -> np.ndarray:
     """Optimal actions of every world state by value iteration, shape (S, m) bool.
 
